@@ -1,0 +1,40 @@
+"""The one place compiled kernels are configured.
+
+Every kernel in the package is decorated with :func:`njit` from here: numba's ``njit`` with an
+on-disk cache (compiled once per machine, reused across processes), the GIL released, and numpy's
+floating-point error model (a division by zero gives inf/nan, which the simulator detects and
+reports, instead of raising inside compiled code). No ``fastmath``: results stay bit-identical
+between the compiled core and the Python paths that call the same kernels.
+
+Set the environment variable ``SCARA_DISABLE_JIT=1`` (or numba's ``NUMBA_DISABLE_JIT=1``) to run
+every kernel as plain Python, e.g. to debug or to measure the interpreted cost.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numba
+
+__all__ = ["njit", "prange", "JIT_ENABLED"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+JIT_ENABLED = os.environ.get("SCARA_DISABLE_JIT", "0") not in ("1", "true", "yes") and not numba.config.DISABLE_JIT
+
+prange = numba.prange
+
+
+def njit(fn: F | None = None, **options: Any) -> Any:
+    """Compile ``fn`` with the package's numba options (usable as ``@njit`` or ``@njit(...)``)."""
+    opts = {"cache": True, "nogil": True, "error_model": "numpy"}
+    opts.update(options)
+
+    def wrap(f: F) -> F:
+        if not JIT_ENABLED:
+            return f
+        return numba.njit(**opts)(f)  # type: ignore[no-any-return]
+
+    return wrap(fn) if fn is not None else wrap

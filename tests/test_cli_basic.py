@@ -1,0 +1,53 @@
+"""The ``scara`` CLI: demo, export and the one-line error policy (exit code 2, no traceback)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from scara_control.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_demo_writes_plot(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "arm.png").stat().st_size > 10_000
+    out = capsys.readouterr().out
+    assert "ik(fk(q), elbow='right') = [ 0.4  0.9  0.1 -0.3]" in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["export", "--format", "xml", "--out", "x"], "invalid choice: 'xml'"),
+        (["export", "--format", "urdf"], "the following arguments are required: --out"),
+        (["frobnicate"], "invalid choice: 'frobnicate'"),
+    ],
+)
+def test_bad_arguments_one_line_exit_2(argv, fragment):
+    proc = subprocess.run([sys.executable, "-m", "scara_control.cli", *argv], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert fragment in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_unwritable_output_is_exit_2(capsys):
+    assert main(["demo", "--out", "/proc/no-such-dir"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("scara: error:") and len(err.strip().splitlines()) == 1
+
+
+def test_readme_quick_start_is_two_commands_and_ci_runs_the_second():
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"## Quick start\s+```(?:bash)?\n(.*?)```", readme, re.S)
+    assert block, "README has no Quick start code block"
+    commands = [line for line in block.group(1).splitlines() if line.strip()]
+    assert len(commands) == 2
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert commands[1].strip() in ci
