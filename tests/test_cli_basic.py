@@ -51,3 +51,10 @@ def test_readme_quick_start_is_two_commands_and_ci_runs_the_second():
     assert len(commands) == 2
     ci = (ROOT / ".ci" / "run").read_text()
     assert commands[1].strip() in ci
+
+
+@pytest.mark.parametrize(("fmt", "root"), [("urdf", "<robot"), ("mjcf", "<mujoco")])
+def test_export_writes_model(tmp_path, fmt, root):
+    out = tmp_path / "sub" / f"robot.{fmt}"
+    assert main(["export", "--format", fmt, "--out", str(out)]) == 0
+    assert root in out.read_text()
