@@ -27,9 +27,17 @@ JIT_ENABLED = os.environ.get("SCARA_DISABLE_JIT", "0") not in ("1", "true", "yes
 prange = numba.prange
 
 
-def njit(fn: F | None = None, **options: Any) -> Any:
-    """Compile ``fn`` with the package's numba options (usable as ``@njit`` or ``@njit(...)``)."""
-    opts = {"cache": True, "nogil": True, "error_model": "numpy"}
+def njit(fn: F | None = None, *, allocates: bool = False, **options: Any) -> Any:
+    """Compile ``fn`` with the package's numba options (usable as ``@njit`` or ``@njit(...)``).
+
+    Kernels are compiled **without** numba's reference-counting runtime (NRT) unless
+    ``allocates=True``: the small kernels of the hot loop only read and write arrays they are
+    given, and without NRT every array argument and view costs nothing, where NRT would emit
+    atomic increments and decrements (measured: about 70 % of an RK4 step). A kernel that creates
+    arrays (``np.empty``, ``.copy()``) must say ``allocates=True``; numba refuses to compile it
+    otherwise.
+    """
+    opts = {"cache": True, "nogil": True, "error_model": "numpy", "_nrt": allocates}
     opts.update(options)
 
     def wrap(f: F) -> F:

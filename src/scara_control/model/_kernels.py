@@ -1,16 +1,18 @@
-"""Compiled dynamics kernels: the thesis's published equations, dispatch by model kind, and a
-4x4 linear solve. These are the only implementation of the dynamics; the Python classes in
+"""Compiled dynamics kernels: the thesis's published equations, dispatch by model kind, and the
+structured solve. These are the only implementation of the dynamics; the Python classes in
 :mod:`scara_control.model.dynamics` and the compiled simulator both call them.
 
 Model kinds (``kind`` argument): ``RIGID_BODY = 0`` (derived, :mod:`._rigid_body_generated`) and
-``THESIS = 1`` (appendix A1 as published, see :func:`thesis_mass_matrix`).
+``THESIS = 1`` (appendix A1 as published, see :func:`thesis_structured_terms`).
+
+Both models share the SCARA structure ``M13 = M23 = M34 = 0`` (0-based: the quill decouples), so
+the hot path works on the tuple ``(m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3)`` of the
+non-zero entries of the symmetric ``M`` and of ``h = C(q, qd) qd + G(q)``, in registers.
 """
 
 from __future__ import annotations
 
 import math
-
-import numpy as np
 
 from scara_control._jit import njit
 from scara_control.model import _rigid_body_generated as rb
@@ -20,15 +22,25 @@ THESIS = 1
 
 
 @njit
-def thesis_mass_matrix(p, q, out):
-    """Thesis appendix A1 inertia matrix, as published (unbalanced parenthesis in m11 fixed per
-    Appendix B). Uses neither I1, r1 nor r2 (mid-link COMs are built in)."""
+def thesis_quill_gravity(p):
+    """The thesis's gravity force on the quill, printed ``5 (m3 + 2 m4)``: ``g (m3/2 + m4)``."""
+    return p[12] * (0.5 * p[4] + p[5])
+
+
+@njit
+def thesis_structured_terms(p, q, qd):
+    """Thesis appendix A1, as published (unbalanced parenthesis in m11 fixed per Appendix B):
+    the structured tuple of M and ``N = C qd + G``. Uses neither I1, r1 nor r2.
+
+    Gravity: :func:`thesis_quill_gravity`.
+    """
     a1, a2, m1, m2, m3, m4 = p[0], p[1], p[2], p[3], p[4], p[5]
     I2, I3, I4 = p[7], p[8], p[9]
     c1, s1 = math.cos(q[0]), math.sin(q[0])
     c12, s12 = math.cos(q[0] + q[1]), math.sin(q[0] + q[1])
     cp = c1 * c12 + s1 * s12  # = cos(q2)
     cm = c1 * c12 - s1 * s12  # = cos(2 q1 + q2), as printed in m12
+    sm = s1 * c12 - c1 * s12  # = -sin(q2)
     m11 = (0.25 * m1 * a1**2 + m2 * a1**2 + m2 * a1 * a2 * (c1 * c12) + m2 * a1**2
            + m2 * a1 * a2 * s1 * s12 + 0.25 * m2 * a2**2 + I2 + m3 * a1**2
            + 2.0 * m3 * a1 * a2 * cp + I3
@@ -36,61 +48,99 @@ def thesis_mass_matrix(p, q, out):
     m12 = (0.25 * m2 * a2**2 + 0.5 * m2 * a1 * a2 * cp + I2
            + m3 * (a2**2 + a1 * a2 * cm) + I3 + m4 * (a2**2 + a1 * a2 * cm) + I4)
     m22 = 0.25 * m2 * a2**2 + I2 + m3 * a2**2 + m4 * a2**2 + I4
-    out[:, :] = 0.0
-    out[0, 0] = m11
-    out[0, 1] = m12
-    out[1, 0] = m12
-    out[1, 1] = m22
-    out[0, 3] = I4
-    out[3, 0] = I4
-    out[1, 3] = I4
-    out[3, 1] = I4
-    out[2, 2] = 0.25 * m3 + m4
-    out[3, 3] = I4
-
-
-@njit
-def thesis_coriolis(p, q, qd, out):
-    """Thesis appendix A1 velocity terms ``N[0:2] = [b112 q1d q2d + b122 q2d^2, b211 q1d^2]``."""
-    a1, a2, m2, m3, m4 = p[0], p[1], p[3], p[4], p[5]
-    c1, s1 = math.cos(q[0]), math.sin(q[0])
-    c12, s12 = math.cos(q[0] + q[1]), math.sin(q[0] + q[1])
-    sm = s1 * c12 - c1 * s12  # = -sin(q2)
+    m33 = 0.25 * m3 + m4
     b112 = m2 * a1 * a2 * sm + 2.0 * m3 * a1 * a2 * sm + 2.0 * m4 * a1 * a2 * sm
     b122 = 0.5 * m2 * a1 * a2 * sm - m3 * a1 * a2 * sm - m4 * a1 * a2 * sm
     b211 = -2.0 * m3 * a1 * a2 * s1 * c12 - 2.0 * m4 * a1 * a2 * s1 * c12 - m2 * a1 * a2 * sm
-    out[0] = b112 * qd[0] * qd[1] + b122 * qd[1] ** 2
-    out[1] = b211 * qd[0] ** 2
-    out[2] = 0.0
-    out[3] = 0.0
+    h0 = b112 * qd[0] * qd[1] + b122 * qd[1] ** 2
+    h1 = b211 * qd[0] ** 2
+    h2 = thesis_quill_gravity(p)
+    return (m11, m12, I4, m22, I4, m33, I4, h0, h1, h2, 0.0)
+
+
+@njit(inline="always")
+def structured_terms(kind, p, q, qd):
+    """``(m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3)`` for model ``kind``."""
+    if kind == RIGID_BODY:
+        return rb.structured_terms(p, q, qd)
+    return thesis_structured_terms(p, q, qd)
+
+
+@njit(inline="always")
+def solve_structured(m00, m01, m03, m11, m13, m22, m33, r0, r1, r2, r3):
+    """Solve ``M x = r`` for the structured symmetric SCARA ``M``; returns ``(x0, x1, x2, x3)``.
+
+    Joint 3 (index 2) decouples; joints (0, 1, 3) form a symmetric 3x3 block, solved by LDL^T
+    when positive definite, else by Cramer's rule. A singular ``M`` gives nan (never raises),
+    which the simulator's divergence check reports.
+    """
+    x2 = r2 / m22
+    d0 = m00
+    if d0 > 0.0:
+        l10 = m01 / d0
+        l30 = m03 / d0
+        d1 = m11 - l10 * m01
+        if d1 > 0.0:
+            l31 = (m13 - l30 * m01) / d1
+            d3 = m33 - l30 * m03 - l31 * l31 * d1
+            if d3 > 0.0:
+                y1 = r1 - l10 * r0
+                y3 = r3 - l30 * r0 - l31 * y1
+                x3 = y3 / d3
+                x1 = y1 / d1 - l31 * x3
+                x0 = r0 / d0 - l10 * x1 - l30 * x3
+                return x0, x1, x2, x3
+    # Indefinite block (possible for a published model with errors): Cramer's rule.
+    det = m00 * (m11 * m33 - m13 * m13) - m01 * (m01 * m33 - m13 * m03) + m03 * (m01 * m13 - m11 * m03)
+    if det == 0.0:
+        return math.nan, math.nan, math.nan, math.nan
+    x0 = (r0 * (m11 * m33 - m13 * m13) - m01 * (r1 * m33 - m13 * r3) + m03 * (r1 * m13 - m11 * r3)) / det
+    x1 = (m00 * (r1 * m33 - m13 * r3) - r0 * (m01 * m33 - m13 * m03) + m03 * (m01 * r3 - r1 * m03)) / det
+    x3 = (m00 * (m11 * r3 - r1 * m13) - m01 * (m01 * r3 - r1 * m03) + r0 * (m01 * m13 - m11 * m03)) / det
+    return x0, x1, x2, x3
+
+
+@njit(inline="always")
+def accel(kind, p, q, qd, f0, f1, f2, f3):
+    """``qdd = M(q)^-1 (f - C(q, qd) qd - G(q))`` for the generalized force ``f``; a tuple."""
+    m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3 = structured_terms(kind, p, q, qd)
+    return solve_structured(m00, m01, m03, m11, m13, m22, m33, f0 - h0, f1 - h1, f2 - h2, f3 - h3)
 
 
 @njit
-def thesis_gravity(p, q, out):
-    """Thesis gravity vector ``G = [0, 0, 5 (m3 + 2 m4), 0]`` (eq. 2.33, A1), written as
-    ``g (m3/2 + m4)`` so that it equals the printed value at the thesis's g = 10 m/s^2."""
-    out[0] = 0.0
-    out[1] = 0.0
-    out[2] = p[12] * (0.5 * p[4] + p[5])
-    out[3] = 0.0
+def matvec_plus(kind, p, q, qd, a, with_h, out):
+    """``out = M(q) a (+ C(q, qd) qd + G(q) if with_h)`` (the controllers' torque assembly)."""
+    m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3 = structured_terms(kind, p, q, qd)
+    out[0] = m00 * a[0] + m01 * a[1] + m03 * a[3]
+    out[1] = m01 * a[0] + m11 * a[1] + m13 * a[3]
+    out[2] = m22 * a[2]
+    out[3] = m03 * a[0] + m13 * a[1] + m33 * a[3]
+    if with_h:
+        out[0] += h0
+        out[1] += h1
+        out[2] += h2
+        out[3] += h3
 
 
+# ----------------------------------------------------------------------------- array views of the model
 @njit
 def mass_matrix(kind, p, q, out):
     """M(q) for model ``kind`` into ``out`` (4, 4)."""
     if kind == RIGID_BODY:
         rb.mass_matrix(p, q, out)
-    else:
-        thesis_mass_matrix(p, q, out)
-
-
-@njit
-def coriolis(kind, p, q, qd, out):
-    """C(q, qd) qd for model ``kind`` into ``out`` (4,)."""
-    if kind == RIGID_BODY:
-        rb.coriolis(p, q, qd, out)
-    else:
-        thesis_coriolis(p, q, qd, out)
+        return
+    m00, m01, m03, m11, m13, m22, m33, _, _, _, _ = thesis_structured_terms(p, q, q)
+    out[:, :] = 0.0
+    out[0, 0] = m00
+    out[0, 1] = m01
+    out[1, 0] = m01
+    out[0, 3] = m03
+    out[3, 0] = m03
+    out[1, 1] = m11
+    out[1, 3] = m13
+    out[3, 1] = m13
+    out[2, 2] = m22
+    out[3, 3] = m33
 
 
 @njit
@@ -98,80 +148,40 @@ def gravity(kind, p, q, out):
     """G(q) for model ``kind`` into ``out`` (4,)."""
     if kind == RIGID_BODY:
         rb.gravity(p, q, out)
-    else:
-        thesis_gravity(p, q, out)
+        return
+    out[0] = 0.0
+    out[1] = 0.0
+    out[2] = thesis_quill_gravity(p)
+    out[3] = 0.0
 
 
 @njit
-def bias(kind, p, q, qd, out, tmp):
-    """``C(q, qd) qd + G(q)`` into ``out``; ``tmp`` is a (4,) scratch array."""
-    coriolis(kind, p, q, qd, out)
-    gravity(kind, p, q, tmp)
-    for i in range(4):
-        out[i] += tmp[i]
+def coriolis(kind, p, q, qd, out):
+    """C(q, qd) qd for model ``kind`` into ``out`` (4,)."""
+    if kind == RIGID_BODY:
+        rb.coriolis(p, q, qd, out)
+        return
+    t = thesis_structured_terms(p, q, qd)
+    out[0] = t[7]
+    out[1] = t[8]
+    out[2] = 0.0
+    out[3] = t[10]
 
 
 @njit
-def solve4(A, b, x):
-    """Solve the 4x4 system ``A x = b`` by Gaussian elimination with partial pivoting.
-
-    ``A`` and ``b`` are overwritten. A singular matrix yields nan in ``x`` (never an exception),
-    so the simulator's divergence check reports it.
-    """
-    n = 4
-    for k in range(n):
-        piv = k
-        big = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > big:
-                big = abs(A[i, k])
-                piv = i
-        if big == 0.0:
-            for i in range(n):
-                x[i] = np.nan
-            return
-        if piv != k:
-            for j in range(n):
-                A[k, j], A[piv, j] = A[piv, j], A[k, j]
-            b[k], b[piv] = b[piv], b[k]
-        inv = 1.0 / A[k, k]
-        for i in range(k + 1, n):
-            f = A[i, k] * inv
-            if f != 0.0:
-                for j in range(k + 1, n):
-                    A[i, j] -= f * A[k, j]
-                b[i] -= f * b[k]
-    for i in range(n - 1, -1, -1):
-        acc = b[i]
-        for j in range(i + 1, n):
-            acc -= A[i, j] * x[j]
-        x[i] = acc / A[i, i]
+def forward(kind, p, q, qd, tau, qdd):
+    """Joint accelerations ``qdd = M^-1 (tau - C qd - G)`` into ``qdd``."""
+    x0, x1, x2, x3 = accel(kind, p, q, qd, tau[0], tau[1], tau[2], tau[3])
+    qdd[0] = x0
+    qdd[1] = x1
+    qdd[2] = x2
+    qdd[3] = x3
 
 
 @njit
-def forward(kind, p, q, qd, tau, qdd, M, rhs, tmp):
-    """Joint accelerations ``qdd = M^-1 (tau - C qd - G)`` into ``qdd``.
-
-    ``M`` (4, 4), ``rhs`` and ``tmp`` (4,) are scratch arrays supplied by the caller so the hot
-    loop allocates nothing.
-    """
-    mass_matrix(kind, p, q, M)
-    bias(kind, p, q, qd, rhs, tmp)
-    for i in range(4):
-        rhs[i] = tau[i] - rhs[i]
-    solve4(M, rhs, qdd)
-
-
-@njit
-def inverse(kind, p, q, qd, qdd, tau, M, tmp):
+def inverse(kind, p, q, qd, qdd, tau):
     """Joint torques ``tau = M qdd + C qd + G`` into ``tau``."""
-    mass_matrix(kind, p, q, M)
-    bias(kind, p, q, qd, tau, tmp)
-    for i in range(4):
-        acc = 0.0
-        for j in range(4):
-            acc += M[i, j] * qdd[j]
-        tau[i] += acc
+    matvec_plus(kind, p, q, qd, qdd, True, tau)
 
 
 # ----------------------------------------------------------------------------- batched wrappers
@@ -201,16 +211,11 @@ def coriolis_matrix_batch(p, Q, QD, out):
 
 @njit
 def forward_batch(kind, p, Q, QD, TAU, out):
-    M = np.empty((4, 4))
-    rhs = np.empty(4)
-    tmp = np.empty(4)
     for i in range(Q.shape[0]):
-        forward(kind, p, Q[i], QD[i], TAU[i], out[i], M, rhs, tmp)
+        forward(kind, p, Q[i], QD[i], TAU[i], out[i])
 
 
 @njit
 def inverse_batch(kind, p, Q, QD, QDD, out):
-    M = np.empty((4, 4))
-    tmp = np.empty(4)
     for i in range(Q.shape[0]):
-        inverse(kind, p, Q[i], QD[i], QDD[i], out[i], M, tmp)
+        inverse(kind, p, Q[i], QD[i], QDD[i], out[i])

@@ -9,7 +9,7 @@ import math
 
 from scara_control._jit import njit
 
-__all__ = ['mass_matrix', 'coriolis', 'coriolis_matrix', 'gravity']
+__all__ = ['mass_matrix', 'coriolis', 'coriolis_matrix', 'gravity', 'structured_terms']
 
 
 @njit
@@ -81,3 +81,33 @@ def gravity(p, q, out):
     out[1] = 0
     out[2] = -p[12]*(p[4] + p[5])
     out[3] = 0
+
+
+@njit
+def structured_terms(p, q, qd):
+    """The non-zero entries of M (m00, m01, m03, m11, m13, m22, m33) and h = C qd + G (h0..h3), as a tuple of floats (the allocation-free hot path)."""
+    x0 = p[0]**2
+    x1 = p[11]*p[3]
+    x2 = p[0]*math.cos(q[1])
+    x3 = x1*x2
+    x4 = p[1]*p[4]
+    x5 = x2*x4
+    x6 = p[1]*p[5]
+    x7 = x2*x6
+    x8 = p[1]**2
+    x9 = p[11]**2*p[3] + p[4]*x8 + p[5]*x8 + p[7] + p[8] + p[9]
+    x10 = p[4] + p[5]
+    x11 = p[0]*(x1 + x4 + x6)*math.sin(q[1])
+    return (
+        p[10]**2*p[2] + p[3]*x0 + p[4]*x0 + p[5]*x0 + p[6] + 2*x3 + 2*x5 + 2*x7 + x9,
+        x3 + x5 + x7 + x9,
+        p[9],
+        x9,
+        p[9],
+        x10,
+        p[9],
+        -qd[1]*x11*(2*qd[0] + qd[1]),
+        qd[0]**2*x11,
+        -p[12]*x10,
+        0.0,
+    )

@@ -113,7 +113,12 @@ def derive():  # noqa: ANN201 - sympy objects
     return M, C, G, {"q": list(q), "qd": list(qd), "qdd": list(qdd), "p": p}
 
 
-def _emit(name: str, doc: str, args: str, outputs: list[tuple[str, object]], syms: dict) -> list[str]:
+STRUCTURED = ((0, 0), (0, 1), (0, 3), (1, 1), (1, 3), (2, 2), (3, 3))
+"""The entries of M that can be non-zero (M is symmetric; M13 = M23 = M34 = 0 for a SCARA)."""
+
+
+def _emit(name: str, doc: str, args: str, outputs: list[tuple[str, object]], syms: dict,
+          returns: bool = False) -> list[str]:
     import sympy as sp
     from sympy.printing.pycode import PythonCodePrinter
 
@@ -126,6 +131,13 @@ def _emit(name: str, doc: str, args: str, outputs: list[tuple[str, object]], sym
     lines = ["@njit", f"def {name}({args}):", f'    """{doc}"""']
     for sym, expr in repl:
         lines.append(f"    {sym} = {printer.doprint(expr)}")
+    if returns:
+        lines.append("    return (")
+        for expr in reduced:  # numbers as floats: the tuple is homogeneous (UniTuple(float64))
+            text = f"{float(expr)!r}" if expr.is_Number else printer.doprint(expr)
+            lines.append(f"        {text},")
+        lines.append("    )")
+        return lines
     for (target, _), expr in zip(outputs, reduced, strict=True):
         lines.append(f"    {target} = {printer.doprint(expr)}")
     return lines
@@ -150,7 +162,7 @@ def generate_source() -> str:
         "",
         "from scara_control._jit import njit",
         "",
-        "__all__ = ['mass_matrix', 'coriolis', 'coriolis_matrix', 'gravity']",
+        "__all__ = ['mass_matrix', 'coriolis', 'coriolis_matrix', 'gravity', 'structured_terms']",
         "",
     ]
     body: list[str] = []
@@ -184,6 +196,19 @@ def generate_source() -> str:
         "p, q, out",
         [(f"out[{i}]", G[i]) for i in range(4)],
         syms,
+    )
+    zero = [(i, j) for i in range(4) for j in range(4) if (min(i, j), max(i, j)) not in STRUCTURED]
+    if any(sp.simplify(M[i, j]) != 0 for i, j in zero):
+        raise RuntimeError("M has non-zero entries outside the SCARA structure; update STRUCTURED")
+    body += ["", ""]
+    body += _emit(
+        "structured_terms",
+        "The non-zero entries of M (m00, m01, m03, m11, m13, m22, m33) and h = C qd + G (h0..h3), "
+        "as a tuple of floats (the allocation-free hot path).",
+        "p, q, qd",
+        [(f"M{i}{j}", M[i, j]) for i, j in STRUCTURED] + [(f"h{i}", cvec[i] + G[i]) for i in range(4)],
+        syms,
+        returns=True,
     )
     return "\n".join(head + ["", *body, ""])
 
