@@ -6,6 +6,11 @@ floating-point error model (a division by zero gives inf/nan, which the simulato
 reports, instead of raising inside compiled code). No ``fastmath``: results stay bit-identical
 between the compiled core and the Python paths that call the same kernels.
 
+Caching caveat (numba): a cached kernel is invalidated when *its own* source file changes, not
+when a kernel it calls (in another file) or these options change. An installed release is
+consistent (every file is new); when developing kernels, delete the caches
+(``find src -name '*.nb[ic]' -delete``) after changing one.
+
 Set the environment variable ``SCARA_DISABLE_JIT=1`` (or numba's ``NUMBA_DISABLE_JIT=1``) to run
 every kernel as plain Python, e.g. to debug or to measure the interpreted cost.
 """

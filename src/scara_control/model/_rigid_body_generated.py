@@ -85,7 +85,7 @@ def gravity(p, q, out):
 
 @njit
 def structured_terms(p, q, qd):
-    """The non-zero entries of M (m00, m01, m03, m11, m13, m22, m33) and h = C qd + G (h0..h3), as a tuple of floats (the allocation-free hot path)."""
+    """Non-zero entries of M (m00 m01 m03 m11 m13 m22 m33) and h = C qd + G (h0..h3), a tuple."""
     x0 = p[0]**2
     x1 = p[11]*p[3]
     x2 = p[0]*math.cos(q[1])

@@ -203,8 +203,7 @@ def generate_source() -> str:
     body += ["", ""]
     body += _emit(
         "structured_terms",
-        "The non-zero entries of M (m00, m01, m03, m11, m13, m22, m33) and h = C qd + G (h0..h3), "
-        "as a tuple of floats (the allocation-free hot path).",
+        "Non-zero entries of M (m00 m01 m03 m11 m13 m22 m33) and h = C qd + G (h0..h3), a tuple.",
         "p, q, qd",
         [(f"M{i}{j}", M[i, j]) for i, j in STRUCTURED] + [(f"h{i}", cvec[i] + G[i]) for i in range(4)],
         syms,
