@@ -2,13 +2,31 @@
 
 Public API (everything else is internal and may change):
 
->>> from scara_control import Robot, RigidBodyDynamics, ThesisDynamics
+>>> from scara_control import Robot, RigidBodyDynamics, FuzzySMC, simulate, thesis_scenario
 >>> robot = Robot.thesis()
->>> T = robot.fk([0.3, 0.5, 0.1, 0.0])          # 4x4 base-to-tool transform
->>> q = robot.ik(T, elbow="right")              # back to joint space
->>> M = RigidBodyDynamics(robot).mass_matrix(q)  # 4x4 joint-space inertia
+>>> plant = RigidBodyDynamics(robot)
+>>> scenario = thesis_scenario()
+>>> result = simulate(plant, FuzzySMC.thesis(plant), scenario.reference, 0.1)
+>>> result.ok
+True
 """
 
+from scara_control.analysis.metrics import Metrics, compute_metrics
+from scara_control.control.controllers import (
+    PID,
+    SMC,
+    BoundaryLayerSMC,
+    CompiledController,
+    ComputedTorque,
+    Controller,
+    ControlStep,
+    ExponentialSMC,
+    FuzzySMC,
+    SlidingModeController,
+    SuperTwistingSMC,
+)
+from scara_control.control.fuzzy import FuzzyGainScheduler
+from scara_control.experiments.scenarios import Scenario, thesis_reference, thesis_scenario
 from scara_control.model.dynamics import (
     DynamicsModel,
     RigidBodyDynamics,
@@ -17,18 +35,46 @@ from scara_control.model.dynamics import (
 )
 from scara_control.model.kinematics import JointLimitError, UnreachableError
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS, Robot
+from scara_control.sim.perturbations import Actuator, Disturbance, Friction, Perturbations, SensorNoise
+from scara_control.sim.result import Result
+from scara_control.sim.simulate import SimulationError, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
     "JOINT_NAMES",
     "JOINT_UNITS",
+    "PID",
+    "SMC",
+    "Actuator",
+    "BoundaryLayerSMC",
+    "CompiledController",
+    "ComputedTorque",
+    "ControlStep",
+    "Controller",
+    "Disturbance",
     "DynamicsModel",
+    "ExponentialSMC",
+    "Friction",
+    "FuzzyGainScheduler",
+    "FuzzySMC",
     "JointLimitError",
+    "Metrics",
+    "Perturbations",
+    "Result",
     "RigidBodyDynamics",
     "Robot",
+    "Scenario",
+    "SensorNoise",
+    "SimulationError",
+    "SlidingModeController",
+    "SuperTwistingSMC",
     "ThesisDynamics",
     "UnreachableError",
+    "compute_metrics",
     "dynamics_model",
+    "simulate",
+    "thesis_reference",
+    "thesis_scenario",
     "__version__",
 ]

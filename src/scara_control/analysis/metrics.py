@@ -1,0 +1,202 @@
+"""Per-joint tracking, effort and chattering metrics of a run (definitions: docs/metrics.md).
+
+All but one metric come from the streaming kernels in :mod:`scara_control.sim._metrics` (the
+same code the batch simulator runs inside its loop). The exception is the high-frequency power
+fraction of the torque, which needs the whole series (Welch's method, :func:`scipy.signal.welch`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from scara_control._validation import check_nonnegative, check_positive, check_vector
+from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
+from scara_control.sim import _metrics as MK
+
+__all__ = [
+    "Metrics",
+    "compute_metrics",
+    "hf_power_fraction",
+    "METRIC_INFO",
+    "metrics_table",
+    "table_to_markdown",
+    "table_to_csv",
+    "DEFAULT_BAND",
+    "DEFAULT_HF_CUTOFF",
+]
+
+DEFAULT_BAND = 1e-2
+"""Default steady-state band on |s| (units of s: rad/s or m/s) for reaching time and the
+Lyapunov check; it must exceed the discrete-time chattering amplitude (~ Q control_dt)."""
+DEFAULT_HF_CUTOFF = 25.0
+"""Default cut-off (Hz) above which torque power counts as chattering."""
+
+# name -> (unit template, description); {u} is the joint's unit (rad or m), {f} its force unit
+METRIC_INFO: dict[str, tuple[str, str]] = {
+    "rmse": ("{u}", "root-mean-square position error"),
+    "max_abs_e": ("{u}", "max |e| over the run"),
+    "max_abs_e_ss": ("{u}", "max |e| for t >= t_ss"),
+    "iae": ("{u} s", "integral of |e|"),
+    "ise": ("{u}^2 s", "integral of e^2"),
+    "itae": ("{u} s^2", "integral of t |e|"),
+    "rmse_ed": ("{u}/s", "root-mean-square velocity error"),
+    "max_abs_ed": ("{u}/s", "max |ed| over the run"),
+    "max_abs_ed_ss": ("{u}/s", "max |ed| for t >= t_ss"),
+    "control_energy": ("{f}^2 s", "integral of u^2 (zero-order hold)"),
+    "rms_u": ("{f}", "RMS torque"),
+    "peak_abs_u": ("{f}", "peak |u|"),
+    "tv": ("{f}", "total variation sum |u_k - u_(k-1)|"),
+    "tv_per_s": ("{f}/s", "total variation per second"),
+    "s_switches_per_s": ("1/s", "sign changes of s per second"),
+    "max_abs_s_ss": ("{u}/s", "max |s| for t >= t_ss (steady-state band)"),
+    "reaching_time": ("s", "time until |s| stays within the band"),
+    "lyapunov_fraction": ("-", "fraction of out-of-band samples with V_k <= V_(k-1)"),
+    "hf_power_fraction": ("-", "fraction of u's power above the cut-off frequency (Welch)"),
+}
+METRIC_NAMES = (*MK.METRIC_NAMES, "hf_power_fraction")
+
+
+def metric_unit(name: str, joint: int) -> str:
+    """Unit string of ``name`` for joint index ``joint`` (0..3)."""
+    u = JOINT_UNITS[joint]
+    f = "N" if joint == 2 else "N m"
+    return METRIC_INFO[name][0].format(u=u, f=f)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Metric values per joint (``metrics["rmse"]`` is a (4,) array) and the conditions."""
+
+    values: dict[str, np.ndarray]
+    conditions: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.values[name]
+        except KeyError:
+            raise KeyError(f"unknown metric {name!r}; known: {', '.join(self.values)}") from None
+
+    def __iter__(self):
+        return iter(self.values)
+
+    def as_dict(self) -> dict[str, float]:
+        """Flat ``{"rmse.q1": ..., ...}``."""
+        return {f"{m}.{jn}": float(v[j]) for m, v in self.values.items() for j, jn in enumerate(JOINT_NAMES)}
+
+
+def hf_power_fraction(u: np.ndarray, fs: float, cutoff: float, nperseg: int | None = None) -> np.ndarray:
+    """Fraction of the power of each column of ``u`` above ``cutoff`` Hz (Welch, mean removed).
+
+    Returns NaN for a column with no power (constant signal) or too few samples.
+    """
+    from scipy.signal import welch
+
+    u = np.asarray(u, dtype=float)
+    n = u.shape[0]
+    out = np.full(u.shape[1], np.nan)
+    if n < 16:
+        return out
+    seg = nperseg or min(n, 4096)
+    f, P = welch(u, fs=fs, nperseg=seg, axis=0, detrend="constant")
+    total = P.sum(axis=0)
+    hi = P[f > cutoff].sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(total > 0, hi / total, np.nan)
+    out[:] = frac
+    return out
+
+
+def compute_metrics(
+    result: Any,
+    *,
+    t_ss: float | None = None,
+    band: float | tuple[float, ...] = DEFAULT_BAND,
+    hf_cutoff: float = DEFAULT_HF_CUTOFF,
+) -> Metrics:
+    """Metrics of a :class:`~scara_control.sim.result.Result` (docs/metrics.md).
+
+    Parameters
+    ----------
+    t_ss : float, optional
+        Start of the steady-state window, s (default: the middle of the run).
+    band : float or 4 floats
+        Band on |s| for the reaching time and the Lyapunov fraction.
+    hf_cutoff : float
+        Cut-off frequency, Hz, of the high-frequency torque power fraction.
+    """
+    t = np.ascontiguousarray(result.t, dtype=float)
+    if t.shape[0] < 2:
+        raise ValueError("a result needs at least 2 samples for metrics")
+    t_ss = float(t[0] + 0.5 * (t[-1] - t[0])) if t_ss is None else check_nonnegative("t_ss", t_ss)
+    band_v = np.asarray(check_vector("band", band, positive=True))
+    hf_cutoff = check_positive("hf_cutoff", hf_cutoff)
+    out = np.empty((MK.N_METRICS, 4))
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (result.e, result.ed, result.s, result.u)]
+    MK.metrics_from_series(t, *arrays, t_ss, band_v, out)
+    values = {name: out[i].copy() for i, name in enumerate(MK.METRIC_NAMES)}
+    values["hf_power_fraction"] = hf_power_fraction(result.u, 1.0 / float(result.control_dt), hf_cutoff)
+    conditions = {
+        "label": result.label,
+        "plant_model": result.meta.get("plant_model"),
+        "dt": result.dt,
+        "control_dt": result.control_dt,
+        "integrator": result.meta.get("integrator"),
+        "t_ss": t_ss,
+        "band": band_v.tolist(),
+        "hf_cutoff": hf_cutoff,
+        "status": result.status,
+    }
+    return Metrics(values, conditions)
+
+
+def metrics_table(items: dict[str, Metrics], names: tuple[str, ...] = METRIC_NAMES) -> list[dict[str, Any]]:
+    """Long-format rows ``{run, metric, joint, value, unit, dt, control_dt}`` for CSV/Markdown."""
+    rows = []
+    for run, m in items.items():
+        for name in names:
+            for j, jn in enumerate(JOINT_NAMES):
+                rows.append({
+                    "run": run, "metric": name, "joint": jn, "value": float(m[name][j]),
+                    "unit": metric_unit(name, j), "dt": m.conditions.get("dt"),
+                    "control_dt": m.conditions.get("control_dt"), "plant_model": m.conditions.get("plant_model"),
+                })
+    return rows
+
+
+def table_to_csv(rows: list[dict[str, Any]]) -> str:
+    """CSV text of :func:`metrics_table` rows."""
+    buf = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def table_to_markdown(items: dict[str, Metrics], names: tuple[str, ...] = METRIC_NAMES) -> str:
+    """A wide Markdown table: one row per (run, metric), one column per joint; conditions above."""
+    lines = []
+    conds = {(m.conditions.get("plant_model"), m.conditions.get("dt"), m.conditions.get("control_dt"))
+             for m in items.values()}
+    for plant, dt, cdt in sorted(conds, key=str):
+        lines.append(f"Conditions: plant model `{plant}`, dt = {dt:g} s, control_dt = {cdt:g} s.")
+    lines.append("")
+    lines.append("| run | metric | " + " | ".join(JOINT_NAMES) + " |")
+    lines.append("|---|---|" + "---|" * 4)
+    for run, m in items.items():
+        for name in names:
+            cells = " | ".join(_fmt(v) + f" {metric_unit(name, j)}" for j, v in enumerate(m[name]))
+            lines.append(f"| {run} | {name} | {cells} |")
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(v: float) -> str:
+    if not np.isfinite(v):
+        return "n/a" if np.isnan(v) else "inf"
+    return f"{v:.3g}"

@@ -1,0 +1,160 @@
+"""Figures of simulation results. Every function returns ``matplotlib.figure.Figure`` objects
+(created without pyplot, never shown); save them with ``fig.savefig(path)``.
+
+Kinds for :func:`plot_result` (thesis equivalents in brackets, e.g. for SMC):
+
+* ``"overview"``       one figure: per joint, position and reference, error, torque;
+* ``"torque"``         two figures, joints 1-2 and joints 3-4 [Figs. 5.1, 5.2];
+* ``"sliding"``        one figure, s per joint [5.3];
+* ``"position"``       four figures, desired and actual position [5.4, 5.6, 5.8, 5.10];
+* ``"position_error"`` four figures [5.5, 5.7, 5.9, 5.11];
+* ``"velocity"``       four figures [5.12, 5.14, 5.16, 5.18];
+* ``"velocity_error"`` four figures [5.13, 5.15, 5.17, 5.19];
+* ``"gain"``           one figure, the proportional reaching gain in use (e.g. the fuzzy k_fuz).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
+
+__all__ = ["plot_result", "compare", "PLOT_KINDS", "FIGSIZE"]
+
+FIGSIZE = (6.4, 3.6)
+PLOT_KINDS = ("overview", "torque", "sliding", "position", "position_error", "velocity", "velocity_error", "gain")
+_FORCE = ("N m", "N m", "N", "N m")
+
+
+def _title(result: Any, what: str) -> str:
+    return f"{what} — {result.label} ({result.meta.get('plant_model', '?')} plant)"
+
+
+def _single(result: Any, series: list[tuple[np.ndarray, str, dict]], ylabel: str, title: str) -> Figure:
+    fig = Figure(figsize=FIGSIZE, layout="constrained")
+    ax = fig.add_subplot()
+    for y, label, style in series:
+        ax.plot(result.t, y, label=label, **style)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, alpha=0.3)
+    if len(series) > 1:
+        ax.legend(fontsize=8)
+    return fig
+
+
+def _per_joint_figures(result: Any, kind: str, joints: Sequence[int]) -> list[Figure]:
+    figs = []
+    for j in joints:
+        jn, unit = JOINT_NAMES[j], JOINT_UNITS[j]
+        if kind == "position":
+            series = [(result.q_ref[:, j], "desired", {"ls": "--", "color": "k"}),
+                      (result.q[:, j], "actual", {"color": "C0"})]
+            figs.append(_single(result, series, f"{jn} [{unit}]", _title(result, f"Position tracking, joint {j + 1}")))
+        elif kind == "position_error":
+            figs.append(_single(result, [(result.e[:, j], "e", {"color": "C3"})], f"e_{j + 1} [{unit}]",
+                                _title(result, f"Position error, joint {j + 1}")))
+        elif kind == "velocity":
+            series = [(result.qd_ref[:, j], "desired", {"ls": "--", "color": "k"}),
+                      (result.qd[:, j], "actual", {"color": "C0"})]
+            figs.append(_single(result, series, f"d{jn}/dt [{unit}/s]",
+                                _title(result, f"Velocity tracking, joint {j + 1}")))
+        else:  # velocity_error
+            figs.append(_single(result, [(result.ed[:, j], "ed", {"color": "C3"})], f"ed_{j + 1} [{unit}/s]",
+                                _title(result, f"Velocity error, joint {j + 1}")))
+    return figs
+
+
+def _grid(result: Any, data: np.ndarray, joints: Sequence[int], ylabel: str, what: str) -> Figure:
+    fig = Figure(figsize=(6.4, 1.9 * len(joints) + 0.6), layout="constrained")
+    axes = fig.subplots(len(joints), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, j in zip(axes, joints, strict=True):
+        ax.plot(result.t, data[:, j], lw=0.8)
+        ax.set_ylabel(ylabel.format(j=j + 1, f=_FORCE[j], u=JOINT_UNITS[j]), fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(_title(result, what), fontsize=9)
+    return fig
+
+
+def plot_result(result: Any, kind: str = "overview", *, joints: Sequence[int] = (0, 1, 2, 3)) -> Figure | list[Figure]:
+    """Figures of one run; see the module docstring for ``kind``."""
+    if kind not in PLOT_KINDS:
+        raise ValueError(f"unknown plot kind {kind!r}; choose one of {', '.join(PLOT_KINDS)}")
+    joints = tuple(joints)
+    if not joints or any(j not in (0, 1, 2, 3) for j in joints):
+        raise ValueError(f"joints must be a non-empty subset of 0..3, got {joints}")
+    if kind == "overview":
+        fig = Figure(figsize=(11, 2.2 * len(joints) + 0.6), layout="constrained")
+        axes = fig.subplots(len(joints), 3, sharex=True, squeeze=False)
+        for row, j in enumerate(joints):
+            a0, a1, a2 = axes[row]
+            a0.plot(result.t, result.q_ref[:, j], "k--", lw=1, label="desired")
+            a0.plot(result.t, result.q[:, j], lw=1, label="actual")
+            a0.set_ylabel(f"{JOINT_NAMES[j]} [{JOINT_UNITS[j]}]")
+            a1.plot(result.t, result.e[:, j], color="C3", lw=0.8)
+            a1.set_ylabel(f"e [{JOINT_UNITS[j]}]")
+            a2.plot(result.t, result.u[:, j], color="C2", lw=0.6)
+            a2.set_ylabel(f"u [{_FORCE[j]}]")
+            for ax in axes[row]:
+                ax.grid(True, alpha=0.3)
+        axes[0, 0].legend(fontsize=7)
+        for ax in axes[-1]:
+            ax.set_xlabel("t [s]")
+        fig.suptitle(_title(result, "Overview"), fontsize=10)
+        return fig
+    if kind == "torque":
+        return [_grid(result, result.u, pair, "u{j} [{f}]", "Control effort")
+                for pair in ((0, 1), (2, 3)) if any(j in joints for j in pair)]
+    if kind == "sliding":
+        return _grid(result, result.s, joints, "s{j} [{u}/s]", "Sliding surfaces")
+    if kind == "gain":
+        return _grid(result, result.k, joints, "k{j} [1/s]", "Proportional reaching gain")
+    return _per_joint_figures(result, kind, joints)
+
+
+_SIGNALS = {
+    "u": ("u{j} [{f}]", lambda r: r.u),
+    "e": ("e{j} [{u}]", lambda r: r.e),
+    "ed": ("ed{j} [{u}/s]", lambda r: r.ed),
+    "s": ("s{j} [{u}/s]", lambda r: r.s),
+    "q": ("{jn} [{u}]", lambda r: r.q),
+    "k": ("k{j} [1/s]", lambda r: r.k),
+}
+
+
+def compare(results: Sequence[Any], signal: str = "e", *, joints: Sequence[int] = (0, 1, 2, 3),
+            logy: bool = False, title: str | None = None) -> Figure:
+    """Overlay one signal of several runs (e.g. SMC, SMC-exp, FSMC) on one axis per joint.
+
+    ``signal`` is one of ``u, e, ed, s, q, k``; ``logy`` plots ``|signal|`` on a log scale.
+    """
+    if signal not in _SIGNALS:
+        raise ValueError(f"unknown signal {signal!r}; choose one of {', '.join(_SIGNALS)}")
+    if not results:
+        raise ValueError("compare needs at least one result")
+    ylabel, get = _SIGNALS[signal]
+    joints = tuple(joints)
+    fig = Figure(figsize=(10, 2.1 * ((len(joints) + 1) // 2) + 0.8), layout="constrained")
+    axes = np.atleast_1d(fig.subplots((len(joints) + 1) // 2, min(2, len(joints)), squeeze=False).ravel())
+    for ax, j in zip(axes, joints, strict=False):
+        for i, r in enumerate(results):
+            y = get(r)[:, j]
+            if logy:
+                ax.semilogy(r.t, np.abs(y) + 1e-300, lw=0.8, color=f"C{i}", label=r.label)
+            else:
+                ax.plot(r.t, y, lw=0.8, color=f"C{i}", label=r.label)
+        lab = ylabel.format(j=j + 1, f=_FORCE[j], u=JOINT_UNITS[j], jn=JOINT_NAMES[j])
+        ax.set_ylabel(f"|{lab}|" if logy else lab, fontsize=8)
+        ax.set_xlabel("t [s]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[len(joints):]:
+        ax.set_visible(False)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title or f"Comparison of {signal}", fontsize=10)
+    return fig

@@ -1,0 +1,158 @@
+"""Streaming (one sample at a time) tracking and chattering metrics, as compiled kernels.
+
+The one implementation of the metrics of docs/metrics.md: the batch simulator updates them inside
+its loop (so 1000 runs need no stored time series) and :func:`scara_control.analysis.metrics`
+feeds a recorded :class:`~scara_control.sim.result.Result` through the same kernels.
+
+Per joint, over the samples ``t_k`` (the control instants) with ``e = q_d - q``, ``ed``, ``s``
+and the applied torque ``u_k`` (held over ``[t_k, t_{k+1})``):
+
+* RMSE ``sqrt(mean e_k^2)``; max ``|e|`` over the run and over ``t >= t_ss``; same for ``ed``;
+* IAE, ISE, ITAE: trapezoidal integrals of ``|e|``, ``e^2``, ``t |e|``;
+* control energy ``sum u_k^2 (t_{k+1} - t_k)`` (exact for the zero-order-hold torque);
+  RMS and peak ``|u|`` over the samples; total variation ``sum |u_k - u_{k-1}|`` and per second;
+* sign switches of ``s`` per second (``s_k s_{k-1} < 0``); max ``|s|`` over ``t >= t_ss``;
+* reaching time: from ``t_0`` to the first sample after the last one with ``|s| > band``
+  (0 if never outside, NaN if still outside at the end);
+* Lyapunov fraction: among samples with ``|s_{k-1}| > band``, the fraction with
+  ``V_k <= V_{k-1}`` (``V = s^2/2``) — eqs. 4.14-4.17 checked numerically.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from scara_control._jit import njit
+
+# Finalised metric rows (N_METRICS, 4).
+(M_RMSE, M_MAX_E, M_MAX_E_SS, M_IAE, M_ISE, M_ITAE, M_RMSE_ED, M_MAX_ED, M_MAX_ED_SS, M_ENERGY, M_RMS_U,
+ M_PEAK_U, M_TV, M_TV_PER_S, M_SWITCH_PER_S, M_MAX_S_SS, M_REACH_TIME, M_LYAP_FRACTION) = range(18)
+N_METRICS = 18
+
+METRIC_NAMES = (
+    "rmse", "max_abs_e", "max_abs_e_ss", "iae", "ise", "itae", "rmse_ed", "max_abs_ed", "max_abs_ed_ss",
+    "control_energy", "rms_u", "peak_abs_u", "tv", "tv_per_s", "s_switches_per_s", "max_abs_s_ss",
+    "reaching_time", "lyapunov_fraction",
+)
+
+# Accumulator rows (N_ACC, 4).
+(A_SUM_E2, A_MAX_E, A_MAX_E_SS, A_IAE, A_ISE, A_ITAE, A_SUM_ED2, A_MAX_ED, A_MAX_ED_SS, A_ENERGY, A_SUM_U2,
+ A_PEAK_U, A_TV, A_SWITCHES, A_MAX_S_SS, A_LAST_OUT, A_N_OUT, A_N_DEC, A_PREV_E, A_PREV_U, A_PREV_S,
+ A_ANY_OUT, A_S_NAN) = range(23)
+N_ACC = 23
+# Scalars (N_SCALARS,): sample count, first and previous sample time.
+S_COUNT, S_T_FIRST, S_T_PREV = range(3)
+N_SCALARS = 3
+
+
+@njit
+def metrics_init(acc, sc):
+    acc[:, :] = 0.0
+    sc[:] = 0.0
+
+
+@njit
+def metrics_update(acc, sc, t, e, ed, s, u, t_ss, band):
+    """Add the sample at time ``t`` (arrays of 4: errors, sliding variable, applied torque)."""
+    n = sc[S_COUNT]
+    dtk = t - sc[S_T_PREV]
+    for j in range(4):
+        ae = abs(e[j])
+        aed = abs(ed[j])
+        au = abs(u[j])
+        sj = s[j]
+        if n == 0.0:
+            acc[A_LAST_OUT, j] = math.nan
+        else:
+            pe = acc[A_PREV_E, j]
+            ape = abs(pe)
+            acc[A_IAE, j] += 0.5 * dtk * (ae + ape)
+            acc[A_ISE, j] += 0.5 * dtk * (ae * ae + pe * pe)
+            acc[A_ITAE, j] += 0.5 * dtk * (t * ae + sc[S_T_PREV] * ape)
+            pu = acc[A_PREV_U, j]
+            acc[A_ENERGY, j] += pu * pu * dtk
+            acc[A_TV, j] += abs(u[j] - pu)
+            ps = acc[A_PREV_S, j]
+            if sj * ps < 0.0:
+                acc[A_SWITCHES, j] += 1.0
+            if abs(ps) > band[j]:
+                acc[A_N_OUT, j] += 1.0
+                if abs(sj) <= abs(ps):
+                    acc[A_N_DEC, j] += 1.0
+        acc[A_SUM_E2, j] += ae * ae
+        acc[A_SUM_ED2, j] += aed * aed
+        acc[A_SUM_U2, j] += au * au
+        acc[A_MAX_E, j] = max(acc[A_MAX_E, j], ae)
+        acc[A_MAX_ED, j] = max(acc[A_MAX_ED, j], aed)
+        acc[A_PEAK_U, j] = max(acc[A_PEAK_U, j], au)
+        if t >= t_ss:
+            acc[A_MAX_E_SS, j] = max(acc[A_MAX_E_SS, j], ae)
+            acc[A_MAX_ED_SS, j] = max(acc[A_MAX_ED_SS, j], aed)
+            acc[A_MAX_S_SS, j] = max(acc[A_MAX_S_SS, j], abs(sj))
+        if sj != sj:
+            acc[A_S_NAN, j] = 1.0
+        elif abs(sj) > band[j]:
+            acc[A_LAST_OUT, j] = t
+            acc[A_ANY_OUT, j] = 1.0
+        acc[A_PREV_E, j] = e[j]
+        acc[A_PREV_U, j] = u[j]
+        acc[A_PREV_S, j] = sj
+    if n == 0.0:
+        sc[S_T_FIRST] = t
+    sc[S_T_PREV] = t
+    sc[S_COUNT] = n + 1.0
+
+
+@njit
+def metrics_finalize(acc, sc, out):
+    """Write the (N_METRICS, 4) metric values of the samples seen so far into ``out``."""
+    n = sc[S_COUNT]
+    duration = sc[S_T_PREV] - sc[S_T_FIRST]
+    for j in range(4):
+        if n == 0.0:
+            for m in range(N_METRICS):
+                out[m, j] = math.nan
+            continue
+        out[M_RMSE, j] = math.sqrt(acc[A_SUM_E2, j] / n)
+        out[M_MAX_E, j] = acc[A_MAX_E, j]
+        out[M_MAX_E_SS, j] = acc[A_MAX_E_SS, j]
+        out[M_IAE, j] = acc[A_IAE, j]
+        out[M_ISE, j] = acc[A_ISE, j]
+        out[M_ITAE, j] = acc[A_ITAE, j]
+        out[M_RMSE_ED, j] = math.sqrt(acc[A_SUM_ED2, j] / n)
+        out[M_MAX_ED, j] = acc[A_MAX_ED, j]
+        out[M_MAX_ED_SS, j] = acc[A_MAX_ED_SS, j]
+        out[M_ENERGY, j] = acc[A_ENERGY, j]
+        out[M_RMS_U, j] = math.sqrt(acc[A_SUM_U2, j] / n)
+        out[M_PEAK_U, j] = acc[A_PEAK_U, j]
+        out[M_TV, j] = acc[A_TV, j]
+        out[M_TV_PER_S, j] = acc[A_TV, j] / duration if duration > 0 else math.nan
+        if acc[A_S_NAN, j] == 1.0:
+            out[M_SWITCH_PER_S, j] = math.nan
+            out[M_MAX_S_SS, j] = math.nan
+            out[M_REACH_TIME, j] = math.nan
+            out[M_LYAP_FRACTION, j] = math.nan
+            continue
+        out[M_SWITCH_PER_S, j] = acc[A_SWITCHES, j] / duration if duration > 0 else math.nan
+        out[M_MAX_S_SS, j] = acc[A_MAX_S_SS, j]
+        if acc[A_ANY_OUT, j] == 0.0:
+            out[M_REACH_TIME, j] = 0.0
+        elif acc[A_LAST_OUT, j] >= sc[S_T_PREV]:
+            out[M_REACH_TIME, j] = math.nan  # still outside the band at the end
+        else:
+            # the sample after the last out-of-band one: last_out + one sample period (uniform grid)
+            out[M_REACH_TIME, j] = acc[A_LAST_OUT, j] - sc[S_T_FIRST] + duration / (n - 1.0)
+        out[M_LYAP_FRACTION, j] = acc[A_N_DEC, j] / acc[A_N_OUT, j] if acc[A_N_OUT, j] > 0 else math.nan
+
+
+@njit(allocates=True)
+def metrics_from_series(t, e, ed, s, u, t_ss, band, out):
+    """Run the streaming kernels over recorded series (t (n,), others (n, 4))."""
+    acc = np.empty((N_ACC, 4))
+    sc = np.empty(N_SCALARS)
+    metrics_init(acc, sc)
+    for k in range(t.shape[0]):
+        metrics_update(acc, sc, t[k], e[k], ed[k], s[k], u[k], t_ss, band)
+    metrics_finalize(acc, sc, out)

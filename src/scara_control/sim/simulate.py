@@ -1,0 +1,322 @@
+"""``simulate``: one closed-loop run of a plant, a controller and a reference.
+
+The controller is sampled every ``control_dt`` seconds and its torque held (zero-order hold)
+while the plant is integrated with fixed steps ``dt`` (RK4 or Euler) or, for accuracy checks,
+adaptively by :func:`scipy.integrate.solve_ivp` over each control interval. The controller is
+never called inside an integrator, so its log lines up with time and a switching law cannot stall
+the step size.
+
+Two paths run the same kernels: the **compiled** loop (built-in controllers, fixed-step
+integrators) and the **Python** loop (any controller with ``initial_state()`` and ``step()``, and
+the adaptive integrator). ``backend="auto"`` picks the compiled one when it can.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from scara_control._validation import check_finite, check_nonnegative, check_positive
+from scara_control.control.controllers import CompiledController, ControlStep
+from scara_control.model.dynamics import DynamicsModel
+from scara_control.model.kinematics import check_joint_limits
+from scara_control.sim import _kernels as SK
+from scara_control.sim.perturbations import Perturbations
+from scara_control.sim.result import Result
+
+__all__ = ["simulate", "INTEGRATORS", "BACKENDS", "SimulationError", "prepare"]
+
+INTEGRATORS = {"euler": SK.INTEGRATOR_EULER, "rk4": SK.INTEGRATOR_RK4, "adaptive": -1}
+BACKENDS = ("auto", "compiled", "python")
+
+
+class SimulationError(ValueError):
+    """The inputs of a simulation are inconsistent (e.g. control_dt not a multiple of dt)."""
+
+
+class _Prepared:
+    """Validated, array-form inputs shared by the single-run and batch simulators."""
+
+    __slots__ = ("n", "n_sub", "dt", "Tc", "t0", "t_grid", "ref_q", "ref_qd", "ref_qdd", "integrator",
+                 "qlo", "qhi", "u_bound", "limit_margin")
+
+
+def prepare(plant: DynamicsModel, reference: Any, t_final: float, *, dt: float, control_dt: float | None,
+            integrator: str, t0: float, limit_margin: float | None, u_bound: float) -> _Prepared:
+    """Validate the timing options and evaluate the reference on the control grid."""
+    if not isinstance(plant, DynamicsModel):
+        raise SimulationError(
+            f"plant must be a DynamicsModel (e.g. RigidBodyDynamics(robot)), got {type(plant).__name__}"
+        )
+    if not hasattr(reference, "evaluate"):
+        raise SimulationError(f"reference must be a Trajectory (with evaluate(t)), got {type(reference).__name__}")
+    if integrator not in INTEGRATORS:
+        raise SimulationError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
+    pr = _Prepared()
+    pr.dt = check_positive("dt", dt)
+    pr.Tc = pr.dt if control_dt is None else check_positive("control_dt", control_dt)
+    pr.t0 = check_finite("t0", t0)
+    t_final = check_finite("t_final", t_final)
+    if t_final <= pr.t0:
+        raise SimulationError(f"t_final ({t_final}) must be greater than t0 ({pr.t0})")
+    n_sub = round(pr.Tc / pr.dt)
+    if n_sub < 1 or abs(n_sub * pr.dt - pr.Tc) > 1e-9 * pr.Tc:
+        raise SimulationError(
+            f"control_dt ({pr.Tc:g} s) must be an integer multiple of dt ({pr.dt:g} s): the plant takes "
+            "whole integration steps between control samples"
+        )
+    pr.n_sub = int(n_sub)
+    pr.n = int(math.floor((t_final - pr.t0) / pr.Tc + 1e-9)) + 1
+    if pr.n < 2:
+        raise SimulationError(f"t_final - t0 ({t_final - pr.t0:g} s) is shorter than one control period")
+    pr.t_grid = pr.t0 + np.arange(pr.n) * pr.Tc
+    sample = reference.evaluate(pr.t_grid)
+    arrays = []
+    for name, arr in zip(("q", "qd", "qdd"), sample, strict=True):
+        arr = np.ascontiguousarray(arr, dtype=np.float64)
+        if arr.shape != (pr.n, 4):
+            raise SimulationError(f"reference {name} has shape {arr.shape}, expected ({pr.n}, 4)")
+        if not np.all(np.isfinite(arr)):
+            raise SimulationError(f"reference {name} contains NaN or inf")
+        arrays.append(arr)
+    pr.ref_q, pr.ref_qd, pr.ref_qdd = arrays
+    pr.integrator = integrator
+    lo, hi = plant.robot.limits
+    if limit_margin is None:
+        pr.qlo, pr.qhi = np.full(4, -np.inf), np.full(4, np.inf)
+    else:
+        m = check_nonnegative("limit_margin", limit_margin) * (hi - lo)
+        pr.qlo, pr.qhi = lo - m, hi + m
+    pr.limit_margin = limit_margin
+    pr.u_bound = check_positive("u_bound", u_bound)
+    return pr
+
+
+def initial_state(plant: DynamicsModel, pr: _Prepared, q0: Any, qd0: Any) -> np.ndarray:
+    """``x0 = (q0, qd0)``; defaults: on the reference at t0. Rejects a start outside the limits."""
+    x0 = np.empty(8)
+    for name, val, default, sl in (("q0", q0, pr.ref_q[0], slice(0, 4)), ("qd0", qd0, pr.ref_qd[0], slice(4, 8))):
+        v = default if val is None else np.asarray(val, dtype=np.float64)
+        if v.shape != (4,) or not np.all(np.isfinite(v)):
+            raise SimulationError(f"{name} must be 4 finite numbers, got {val!r}")
+        x0[sl] = v
+    check_joint_limits(plant.robot, x0[:4], what="initial configuration q0")
+    return x0
+
+
+def check_friction_stiffness(plant: DynamicsModel, pert: np.ndarray, x0: np.ndarray, dt: float) -> None:
+    """Refuse a Coulomb regularisation the fixed-step integrator cannot resolve (see perturbations)."""
+    fc = pert[SK.PT_COULOMB:SK.PT_COULOMB + 4]
+    if not np.any(fc > 0):
+        return
+    minv = np.diag(np.linalg.inv(plant.mass_matrix(x0[:4])))
+    stiff = fc / pert[SK.PT_STRIBECK_V] * minv * dt
+    if np.any(stiff > 1.0):
+        j = int(np.argmax(stiff))
+        need = fc[j] * minv[j] * dt
+        raise SimulationError(
+            f"friction.v_s = {pert[SK.PT_STRIBECK_V]:g} is too small for dt = {dt:g}: the regularised Coulomb "
+            f"friction of joint {j + 1} is numerically stiff; use v_s >= {need:.3g} or a smaller dt"
+        )
+
+
+def simulate(
+    plant: DynamicsModel,
+    controller: Any,
+    reference: Any,
+    t_final: float,
+    *,
+    dt: float = 1e-4,
+    control_dt: float | None = None,
+    integrator: str = "rk4",
+    q0: Any = None,
+    qd0: Any = None,
+    perturbations: Perturbations | None = None,
+    t0: float = 0.0,
+    limit_margin: float | None = 0.25,
+    u_bound: float = 1e6,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    backend: str = "auto",
+    label: str | None = None,
+) -> Result:
+    """Simulate ``plant`` under ``controller`` tracking ``reference`` from ``t0`` to ``t_final``.
+
+    Parameters
+    ----------
+    plant : DynamicsModel
+        The "true" robot (:class:`RigidBodyDynamics` or :class:`ThesisDynamics` of a Robot).
+    controller : Controller
+        A built-in controller or any object with ``initial_state()`` and ``step(t, q, qd, ref, state)``.
+    reference : Trajectory
+        Evaluated once on the control grid (``reference.evaluate(t)`` -> q, qd, qdd).
+    t_final : float
+        End time in s; the last sample is the last control instant <= t_final.
+    dt : float
+        Plant integration step, s (fixed-step integrators; maximum step for "adaptive").
+    control_dt : float, optional
+        Controller sample period, an integer multiple of ``dt`` (default: ``dt``).
+    integrator : {"rk4", "euler", "adaptive"}
+        "adaptive" integrates each control interval with scipy's DOP853 (``rtol``, ``atol``).
+    q0, qd0 : array_like (4,), optional
+        Initial state; default: on the reference at t0.
+    perturbations : Perturbations, optional
+        Friction, disturbances, sensor noise, actuator limits/delay.
+    limit_margin : float or None
+        Stop (status "diverged") when a joint leaves its range widened by this fraction of the
+        range on each side; None disables the check.
+    u_bound : float
+        Stop when a commanded |u| exceeds this bound.
+    backend : {"auto", "compiled", "python"}
+
+    Returns
+    -------
+    Result
+        Signals at the control instants and metadata; ``result.ok`` is False if the run diverged
+        (the arrays then end at the last good sample).
+    """
+    if backend not in BACKENDS:
+        raise SimulationError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if not (hasattr(controller, "step") and hasattr(controller, "initial_state")):
+        raise SimulationError(f"controller must have initial_state() and step(); got {type(controller).__name__}")
+    pr = prepare(plant, reference, t_final, dt=dt, control_dt=control_dt, integrator=integrator, t0=t0,
+                 limit_margin=limit_margin, u_bound=u_bound)
+    x0 = initial_state(plant, pr, q0, qd0)
+    if perturbations is not None and not isinstance(perturbations, Perturbations):
+        raise SimulationError(f"perturbations must be a Perturbations object, got {type(perturbations).__name__}")
+    pert = (perturbations or Perturbations()).pack()
+    if integrator != "adaptive":
+        check_friction_stiffness(plant, pert, x0, pr.dt)
+    compiled_ok = isinstance(controller, CompiledController) and integrator != "adaptive"
+    if backend == "compiled" and not compiled_ok:
+        raise SimulationError("backend 'compiled' needs a built-in controller and a fixed-step integrator")
+    use_compiled = compiled_ok and backend != "python"
+
+    n = pr.n
+    rec = {name: np.full((n, 4), np.nan) for name in ("q", "qd", "u", "s", "k")}
+    rec_t = np.full(n, np.nan)
+    status = np.zeros(3)
+    wall = time.perf_counter()
+    if use_compiled:
+        SK.run(plant.kind, plant.params, pert, INTEGRATORS[integrator], pr.dt, pr.n_sub, pr.Tc, pr.t0,
+               *controller.pack(), pr.ref_q, pr.ref_qd, pr.ref_qdd, x0, controller.initial_state(),
+               pr.qlo, pr.qhi, pr.u_bound, rec_t, rec["q"], rec["qd"], rec["u"], rec["s"], rec["k"],
+               False, 0.0, np.zeros(4), np.zeros((1, 4)), status)
+    else:
+        _python_loop(plant, controller, pr, x0, pert, rtol, atol, rec_t, rec, status)
+    wall = time.perf_counter() - wall
+
+    code = int(status[0])
+    m = int(status[2]) if code == SK.STATUS_OK else int(status[2]) + 1  # keep the failing sample
+    m = min(m, n)
+    meta: dict[str, Any] = {
+        "label": label or getattr(controller, "name", type(controller).__name__),
+        "controller": getattr(controller, "name", type(controller).__name__),
+        "controller_params": controller.describe() if hasattr(controller, "describe") else {},
+        "plant_model": plant.name,
+        "robot": plant.robot.to_dict(),
+        "reference": repr(reference),
+        "dt": pr.dt,
+        "control_dt": pr.Tc,
+        "integrator": integrator,
+        "t0": pr.t0,
+        "t_final": float(pr.t_grid[-1]),
+        "q0": x0[:4].tolist(),
+        "qd0": x0[4:].tolist(),
+        "perturbations": (perturbations or Perturbations()).describe(),
+        "backend": "compiled" if use_compiled else "python",
+        "wall_time_s": wall,
+        "status": "ok" if code == SK.STATUS_OK else "diverged",
+        "status_message": SK.STATUS_MESSAGES[code],
+        "fail_time": None if code == SK.STATUS_OK else float(status[1]),
+    }
+    return Result(
+        t=pr.t_grid[:m].copy(), q=rec["q"][:m], qd=rec["qd"][:m], q_ref=pr.ref_q[:m], qd_ref=pr.ref_qd[:m],
+        qdd_ref=pr.ref_qdd[:m], u=rec["u"][:m], s=rec["s"][:m], k=rec["k"][:m], meta=meta,
+    )
+
+
+class _RefView:
+    """(q, qd, qdd) of one control sample, as the controller's ``ref`` argument."""
+
+    __slots__ = ("q", "qd", "qdd")
+
+    def __init__(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> None:
+        self.q, self.qd, self.qdd = q, qd, qdd
+
+    def __iter__(self):
+        return iter((self.q, self.qd, self.qdd))
+
+
+def _python_loop(plant, controller, pr, x0, pert, rtol, atol, rec_t, rec, status) -> None:
+    """The Python twin of ``_kernels.run`` (same order of operations, same kernels)."""
+    q, qd = x0[:4].copy(), x0[4:].copy()
+    state = controller.initial_state()
+    qm, qdm = np.empty(4), np.empty(4)
+    u_app, u_prev, u_delayed = np.zeros(4), np.zeros(4), np.zeros(4)
+    dnoise = np.zeros(4)
+    stages = tuple(np.empty(4) for _ in range(8))
+    delay = pert[SK.PT_DELAY] > 0
+    integ = INTEGRATORS[pr.integrator]
+    SK.seed_noise(int(pert[SK.PT_SEED]))
+    status[0], status[1], status[2] = SK.STATUS_OK, math.nan, 0
+    for i in range(pr.n):
+        t = pr.t0 + i * pr.Tc
+        SK.measure(pert, q, qd, qm, qdm)
+        out = controller.step(t, qm.copy(), qdm.copy(), _RefView(pr.ref_q[i], pr.ref_qd[i], pr.ref_qdd[i]), state)
+        if not isinstance(out, ControlStep):
+            if isinstance(out, tuple) and len(out) == 2:
+                out = ControlStep(*out)
+            else:
+                raise SimulationError("controller.step must return a ControlStep or a (u, state) tuple")
+        u_cmd = np.ascontiguousarray(out.u, dtype=np.float64)
+        if u_cmd.shape != (4,):
+            raise SimulationError(f"controller.step returned u of shape {u_cmd.shape}, expected (4,)")
+        state = out.state
+        if delay:
+            SK.actuate(pert, u_delayed, u_prev, pr.Tc, u_app)
+            u_delayed[:] = u_cmd
+        else:
+            SK.actuate(pert, u_cmd, u_prev, pr.Tc, u_app)
+        u_prev[:] = u_app
+        rec_t[i] = t
+        rec["q"][i] = q
+        rec["qd"][i] = qd
+        rec["u"][i] = u_app
+        if out.s is not None:
+            rec["s"][i] = out.s
+        if out.k is not None:
+            rec["k"][i] = out.k
+        code = SK.check(q, qd, u_cmd, pr.qlo, pr.qhi, pr.u_bound)
+        if code != SK.STATUS_OK:
+            status[0], status[1] = code, t
+            break
+        status[2] = i + 1
+        if i < pr.n - 1:
+            if integ >= 0:
+                SK.integrate_interval(plant.kind, plant.params, pert, integ, t, pr.dt, pr.n_sub, q, qd, u_app, dnoise,
+                                      *stages)
+            else:
+                x = _adaptive_interval(plant, pert, t, pr.Tc, pr.dt, np.concatenate([q, qd]), u_app.copy(),
+                                       dnoise.copy(), rtol, atol)
+                q[:], qd[:] = x[:4], x[4:]
+            SK.advance_noise(pert, pr.Tc, dnoise)
+
+
+def _adaptive_interval(plant, pert, t, Tc, max_step, x, u, dnoise, rtol, atol) -> np.ndarray:
+    from scipy.integrate import solve_ivp
+
+    qdd = np.empty(4)
+
+    def f(tt: float, xx: np.ndarray) -> np.ndarray:
+        SK.rhs(plant.kind, plant.params, pert, tt, np.ascontiguousarray(xx[:4]), np.ascontiguousarray(xx[4:]), u,
+               dnoise, qdd)
+        return np.concatenate([xx[4:], qdd])
+
+    sol = solve_ivp(f, (t, t + Tc), x, method="DOP853", rtol=rtol, atol=atol, max_step=max_step)
+    if not sol.success:
+        return np.full(8, np.nan)
+    return sol.y[:, -1]

@@ -1,0 +1,134 @@
+"""Metrics against values computed by hand on synthetic signals (docs/metrics.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scara_control.analysis.metrics import (
+    compute_metrics,
+    hf_power_fraction,
+    metrics_table,
+    table_to_csv,
+    table_to_markdown,
+)
+from scara_control.sim.result import Result
+
+
+def synthetic(t, e=None, ed=None, s=None, u=None):
+    n = t.shape[0]
+    z = np.zeros((n, 4))
+    e = z if e is None else e
+    ed = z if ed is None else ed
+    return Result(t=t, q=-e, qd=-ed, q_ref=z.copy(), qd_ref=z.copy(), qdd_ref=z.copy(),
+                  u=z if u is None else u, s=z if s is None else s, k=z.copy(),
+                  meta={"dt": t[1] - t[0], "control_dt": t[1] - t[0], "plant_model": "synthetic", "label": "x"})
+
+
+def test_constant_error_integrals():
+    t = np.linspace(0.0, 2.0, 201)  # h = 0.01
+    c = np.array([0.1, -0.2, 0.3, 0.0])
+    r = synthetic(t, e=np.tile(c, (201, 1)))
+    m = compute_metrics(r, t_ss=1.0)
+    np.testing.assert_allclose(m["rmse"], np.abs(c))
+    np.testing.assert_allclose(m["max_abs_e"], np.abs(c))
+    np.testing.assert_allclose(m["iae"], np.abs(c) * 2.0)  # |c| T
+    np.testing.assert_allclose(m["ise"], c**2 * 2.0)  # c^2 T
+    np.testing.assert_allclose(m["itae"], np.abs(c) * 2.0**2 / 2)  # |c| T^2 / 2 (trapezoid exact, linear)
+
+
+def test_ramp_error_and_steady_state_window():
+    t = np.linspace(0.0, 1.0, 101)
+    e = np.outer(t, [1.0, 2.0, -1.0, 0.5])  # e = a t
+    m = compute_metrics(synthetic(t, e=e), t_ss=0.5)
+    a = np.array([1.0, 2.0, 1.0, 0.5])
+    np.testing.assert_allclose(m["max_abs_e"], a)
+    np.testing.assert_allclose(m["max_abs_e_ss"], a)  # max at the end
+    # mean of (a t_k)^2 over t_k = k/100: a^2 (sum k^2)/100^2/101 = a^2 * 338350/1010000
+    np.testing.assert_allclose(m["rmse"], a * math.sqrt(338350 / 1010000))
+    # trapezoid of |a t| is exact for a linear function: a/2
+    np.testing.assert_allclose(m["iae"], a / 2)
+    # ISE by the trapezoid: a^2 (1/3 + h^2/6) with h = 0.01
+    np.testing.assert_allclose(m["ise"], a**2 * (1 / 3 + 1e-4 / 6))
+
+
+def test_alternating_torque_total_variation_energy_and_switches():
+    n = 1001
+    t = np.linspace(0.0, 1.0, n)  # h = 1e-3
+    sgn = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+    u = np.column_stack([3 * sgn, np.ones(n), np.zeros(n), sgn])
+    s = np.column_stack([sgn, np.ones(n), -np.ones(n), sgn])
+    m = compute_metrics(synthetic(t, u=u, s=s))
+    # TV: |3 - (-3)| = 6 per step, 1000 steps
+    np.testing.assert_allclose(m["tv"], [6000.0, 0.0, 0.0, 2000.0])
+    np.testing.assert_allclose(m["tv_per_s"], [6000.0, 0.0, 0.0, 2000.0])
+    # energy: sum over the 1000 held intervals of u^2 h
+    np.testing.assert_allclose(m["control_energy"], [9.0, 1.0, 0.0, 1.0])
+    np.testing.assert_allclose(m["rms_u"], [3.0, 1.0, 0.0, 1.0])
+    np.testing.assert_allclose(m["peak_abs_u"], [3.0, 1.0, 0.0, 1.0])
+    np.testing.assert_allclose(m["s_switches_per_s"], [1000.0, 0.0, 0.0, 1000.0])
+    # An alternating signal at the Nyquist frequency is all high-frequency power.
+    assert m["hf_power_fraction"][0] == pytest.approx(1.0)
+
+
+def test_reaching_time_and_lyapunov_fraction_by_hand():
+    t = np.arange(0, 11) * 0.1  # 11 samples, h = 0.1
+    # joint 0: |s| decreases 1.0, 0.8, ..., enters the band (0.25) at sample 4 (0.2) and stays
+    s0 = np.array([1.0, 0.8, 0.6, 0.4, 0.2, 0.1, 0.05, 0.0, 0.0, 0.0, 0.0])
+    # joint 1: one increase while outside the band: |s| 1.0, 1.2, 0.9, 0.1 ... -> 3 out-of-band
+    # predecessors (1.0, 1.2, 0.9), 2 of which are followed by a decrease
+    s1 = np.array([1.0, 1.2, 0.9, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
+    # joint 2: never inside -> reaching time NaN
+    s2 = np.full(11, 0.5)
+    # joint 3: always inside -> reaching time 0, Lyapunov fraction undefined
+    s3 = np.zeros(11)
+    r = synthetic(t, s=np.column_stack([s0, s1, s2, s3]))
+    m = compute_metrics(r, band=0.25)
+    assert m["reaching_time"][0] == pytest.approx(0.4)  # first in-band sample after the last out-of-band
+    assert m["reaching_time"][1] == pytest.approx(0.3)
+    assert math.isnan(m["reaching_time"][2])
+    assert m["reaching_time"][3] == 0.0
+    assert m["lyapunov_fraction"][0] == 1.0
+    assert m["lyapunov_fraction"][1] == pytest.approx(2 / 3)
+    assert m["lyapunov_fraction"][2] == 1.0  # V_k = V_(k-1) counts as non-increasing
+    assert math.isnan(m["lyapunov_fraction"][3])
+    assert m["max_abs_s_ss"][2] == 0.5
+
+
+def test_hf_power_fraction_of_two_tones():
+    fs = 1000.0
+    t = np.arange(0, 8.192, 1 / fs)
+    low = np.sin(2 * np.pi * 5 * t)
+    high = 0.5 * np.sin(2 * np.pi * 200 * t)
+    u = np.column_stack([low + high, low, high, np.zeros_like(t)])
+    f = hf_power_fraction(u, fs, cutoff=50.0)
+    # power ratio of the tones: 0.25 / (1 + 0.25) = 0.2
+    assert f[0] == pytest.approx(0.2, abs=2e-3)
+    assert f[1] < 1e-3
+    assert f[2] == pytest.approx(1.0, abs=1e-3)
+    assert math.isnan(f[3])
+
+
+def test_metrics_without_sliding_variable_are_nan_for_s_metrics():
+    t = np.linspace(0, 1, 11)
+    r = synthetic(t, s=np.full((11, 4), np.nan))
+    m = compute_metrics(r)
+    assert np.all(np.isnan(m["reaching_time"])) and np.all(np.isnan(m["s_switches_per_s"]))
+    assert np.all(m["rmse"] == 0)
+
+
+def test_tables_state_dt_and_control_dt():
+    t = np.linspace(0, 1, 11)
+    m = compute_metrics(synthetic(t, e=np.ones((11, 4))))
+    md = table_to_markdown({"run": m}, names=("rmse",))
+    assert "dt = 0.1 s, control_dt = 0.1 s" in md
+    assert "| run | rmse | 1 rad | 1 rad | 1 m | 1 rad |" in md
+    csv = table_to_csv(metrics_table({"run": m}, names=("rmse",)))
+    assert csv.splitlines()[0] == "run,metric,joint,value,unit,dt,control_dt,plant_model"
+    assert csv.splitlines()[1] == "run,rmse,q1,1,rad,0.1,0.1,synthetic"
+    with pytest.raises(KeyError, match="unknown metric 'rsme'"):
+        m["rsme"]
+    with pytest.raises(ValueError, match=r"band\[0\] must be positive"):
+        compute_metrics(synthetic(t), band=0.0)

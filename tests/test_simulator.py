@@ -1,0 +1,172 @@
+"""The simulator: compiled and Python paths agree, integrator orders, adaptive cross-check,
+controller step interface, input validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scara_control import RigidBodyDynamics, Robot, ThesisDynamics
+from scara_control.control.controllers import (
+    PID,
+    SMC,
+    BoundaryLayerSMC,
+    ComputedTorque,
+    ControlStep,
+    ExponentialSMC,
+    FuzzySMC,
+    SuperTwistingSMC,
+)
+from scara_control.control.fuzzy import FuzzyGainScheduler
+from scara_control.experiments.scenarios import thesis_scenario
+from scara_control.sim.perturbations import Actuator, Disturbance, Friction, Perturbations, SensorNoise
+from scara_control.sim.simulate import SimulationError, simulate
+from scara_control.trajectory import Constant, JointSpaceTrajectory
+
+ALL = [
+    lambda p: SMC.thesis(p),
+    lambda p: ExponentialSMC.thesis(p),
+    lambda p: FuzzySMC.thesis(p),
+    lambda p: FuzzySMC.thesis(p, variant="appendix",
+                              scheduler=FuzzyGainScheduler.thesis(defuzzifier="centroid")),
+    lambda p: BoundaryLayerSMC(p),
+    lambda p: SuperTwistingSMC(p),
+    lambda p: ComputedTorque(p),
+    lambda p: PID(model=p, gravity=True),
+]
+
+
+@pytest.mark.parametrize("make", ALL)
+@pytest.mark.parametrize("Plant", [RigidBodyDynamics, ThesisDynamics])
+def test_compiled_and_python_paths_agree(make, Plant):
+    plant = Plant(Robot.thesis())
+    ctl = make(plant)
+    sc = thesis_scenario("offset")
+    q0, qd0 = sc.initial_state()
+    pert = Perturbations(
+        friction=Friction(viscous=(0.5, 0.3, 2.0, 0.01), coulomb=(0.4, 0.2, 1.0, 0.01), v_s=0.05),
+        disturbance=Disturbance("sine", amplitude=(2.0, 1.0, 3.0, 0.1), frequency=2.0),
+        sensor=SensorNoise(q_std=(1e-5,) * 4, qd_std=(1e-4,) * 4, q_step=(1e-6,) * 4),
+        actuator=Actuator(tau_max=(300.0, 120.0, 150.0, 10.0), rate_max=(1e5,) * 4, delay=1),
+        seed=7,
+    )
+    kw = dict(dt=1e-4, control_dt=2e-4, q0=q0, qd0=qd0, perturbations=pert)
+    a = simulate(plant, ctl, sc.reference, 0.6, backend="compiled", **kw)
+    b = simulate(plant, ctl, sc.reference, 0.6, backend="python", **kw)
+    assert a.meta["backend"] == "compiled" and b.meta["backend"] == "python"
+    assert a.status == b.status
+    for name in ("q", "qd", "u", "s", "k"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-12, equal_nan=True)
+
+
+def _constant_torque_controller(tau):
+    class Constant_:
+        name = "constant torque"
+
+        def initial_state(self):
+            return np.zeros(0)
+
+        def step(self, t, q, qd, ref, state):
+            return ControlStep(np.asarray(tau, float), state)
+
+    return Constant_()
+
+
+@pytest.mark.parametrize(("integrator", "order"), [("rk4", 4), ("euler", 1)])
+def test_integrator_order_on_a_linear_plant(integrator, order):
+    """Joint 3 with viscous friction is linear: m d'' = u - b d' + (m3 + m4) g. With the other
+    joints at rest (no torque, no velocity) it is exactly m d'' + b d' = f; solved in closed form."""
+    robot = Robot.thesis()
+    plant = RigidBodyDynamics(robot)
+    m, b = robot.m3 + robot.m4, 30.0
+    pert = Perturbations(friction=Friction(viscous=(0.0, 0.0, b, 0.0)))
+    ref = JointSpaceTrajectory([Constant(0.0), Constant(0.5), Constant(0.05), Constant(0.0)])
+    T = 1.0
+    # m d'' = u3 - b d' - G3 with G3 = -m g: from rest, d' -> v_inf = (u3 + m g) / b with rate k = b / m
+    u3 = -25.0 - m * robot.g  # lifts the quill with 25 N net
+    k, v_inf = b / m, (u3 + m * robot.g) / b
+    d_exact = 0.05 + v_inf * T - v_inf / k * (1 - np.exp(-k * T))
+    errs = []
+    for n in (40, 80, 160, 320):
+        r = simulate(plant, _constant_torque_controller([0, 0, u3, 0]), ref, T, dt=T / n, control_dt=T,
+                     integrator=integrator, perturbations=pert, limit_margin=None)
+        errs.append(abs(r.q[-1, 2] - d_exact))  # the last recorded sample is t = T
+        assert np.all(r.q[:, [0, 1, 3]] == r.q[0, [0, 1, 3]])
+    slopes = -np.diff(np.log(errs)) / np.log(2)
+    np.testing.assert_allclose(slopes, order, atol=0.1)
+
+
+def test_rk4_agrees_with_adaptive_integration():
+    plant = ThesisDynamics(Robot.thesis())
+    sc = thesis_scenario("offset")
+    q0, qd0 = sc.initial_state()
+    kw = dict(control_dt=1e-3, q0=q0, qd0=qd0)
+    fsmc = FuzzySMC.thesis(plant)
+    rk4 = simulate(plant, fsmc, sc.reference, 0.5, dt=1e-4, **kw)
+    ada = simulate(plant, fsmc, sc.reference, 0.5, dt=1e-3, integrator="adaptive", rtol=1e-11, atol=1e-13, **kw)
+    assert ada.meta["backend"] == "python"
+    # RK4 at dt = 1e-4 has a local error ~ (dt)^5 f^(5): both agree far below the tracking error.
+    np.testing.assert_allclose(rk4.q, ada.q, atol=1e-9)
+    np.testing.assert_allclose(rk4.qd, ada.qd, atol=1e-7)
+
+
+def test_step_interface_is_functional_and_integrates_by_trapezoid():
+    plant = RigidBodyDynamics(Robot.thesis())
+    smc = SMC.thesis(plant)
+    state = smc.initial_state()
+    q = np.zeros(4)
+    ref = (np.full(4, 0.1), np.zeros(4), np.zeros(4))  # constant error e = 0.1
+    out1 = smc.step(0.0, q, q, ref, state)
+    np.testing.assert_array_equal(state, 0)  # the input state is not modified
+    out2 = smc.step(0.5, q, q, ref, out1.state)
+    # integral of e over [0, 0.5] by the trapezoid: 0.5 * (0.1 + 0.1) / 2 = 0.05
+    lam = np.array(smc.lam)
+    np.testing.assert_allclose(out2.s, lam * 0.1 + (lam / 2) ** 2 * 0.05)
+    np.testing.assert_allclose(out1.s, lam * 0.1)
+    assert isinstance(out2, ControlStep) and out2.u.shape == (4,)
+    np.testing.assert_array_equal(out2.k, smc.K)
+    with pytest.raises(ValueError, match=r"q must have shape \(4,\)"):
+        smc.step(0.0, np.zeros(3), q, ref, state)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(dt=1e-4, control_dt=2.5e-4), "control_dt .* must be an integer multiple of dt"),
+        (dict(dt=-1.0), "dt must be positive"),
+        (dict(integrator="rk45"), "integrator must be one of"),
+        (dict(backend="gpu"), "backend must be one of"),
+        (dict(q0=[0, 0, -0.2, 0]), r"initial configuration q0: d3 = -0.2 is outside its limits"),
+        (dict(q0=[0, 0, 0]), "q0 must be 4 finite numbers"),
+        (dict(perturbations="friction"), "perturbations must be a Perturbations object"),
+        (dict(perturbations=Perturbations(friction=Friction(coulomb=(50.0, 0, 0, 0), v_s=1e-4))),
+         r"friction.v_s = 0.0001 is too small for dt"),
+    ],
+)
+def test_bad_options_raise_one_clear_error(kwargs, match):
+    plant = RigidBodyDynamics(Robot.thesis())
+    with pytest.raises(ValueError, match=match):
+        simulate(plant, PID(), thesis_scenario().reference, 0.1, **kwargs)
+
+
+def test_bad_objects_raise():
+    plant = RigidBodyDynamics(Robot.thesis())
+    ref = thesis_scenario().reference
+    with pytest.raises(SimulationError, match="plant must be a DynamicsModel"):
+        simulate(Robot.thesis(), PID(), ref, 0.1)
+    with pytest.raises(SimulationError, match="controller must have initial_state"):
+        simulate(plant, object(), ref, 0.1)
+    with pytest.raises(SimulationError, match="reference must be a Trajectory"):
+        simulate(plant, PID(), [0, 0, 0, 0], 0.1)
+    with pytest.raises(SimulationError, match="backend 'compiled' needs a built-in controller"):
+        simulate(plant, _constant_torque_controller(np.zeros(4)), ref, 0.1, backend="compiled")
+    with pytest.raises(ValueError, match="surface 'PI' has relative degree two"):
+        SMC(plant, surface="PI")
+    with pytest.raises(ValueError, match="model must be a DynamicsModel"):
+        SMC(Robot.thesis())
+    with pytest.raises(ValueError, match="gravity compensation needs a model"):
+        PID(gravity=True)
+    with pytest.raises(ValueError, match=r"K\[3\] must be positive"):
+        SMC(plant, K=(1, 1, 1, -1))
+    with pytest.raises(ValueError, match="variant must be one of"):
+        FuzzySMC.thesis(variant="A5")
