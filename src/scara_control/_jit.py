@@ -23,13 +23,11 @@ from typing import Any, TypeVar
 
 import numba
 
-__all__ = ["njit", "prange", "JIT_ENABLED"]
+__all__ = ["njit", "JIT_ENABLED"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 JIT_ENABLED = os.environ.get("SCARA_DISABLE_JIT", "0") not in ("1", "true", "yes") and not numba.config.DISABLE_JIT
-
-prange = numba.prange
 
 
 def njit(fn: F | None = None, *, allocates: bool = False, **options: Any) -> Any:

@@ -30,11 +30,9 @@ __all__ = [
     "DEFAULT_HF_CUTOFF",
 ]
 
-DEFAULT_BAND = 1e-2
-"""Default steady-state band on |s| (units of s: rad/s or m/s) for reaching time and the
-Lyapunov check; it must exceed the discrete-time chattering amplitude (~ Q control_dt)."""
-DEFAULT_HF_CUTOFF = 25.0
-"""Default cut-off (Hz) above which torque power counts as chattering."""
+DEFAULT_BAND = MK.DEFAULT_BAND
+DEFAULT_HF_CUTOFF = MK.DEFAULT_HF_CUTOFF
+hf_power_fraction = MK.hf_power_fraction
 
 # name -> (unit template, description); {u} is the joint's unit (rad or m), {f} its force unit
 METRIC_INFO: dict[str, tuple[str, str]] = {
@@ -87,28 +85,6 @@ class Metrics:
     def as_dict(self) -> dict[str, float]:
         """Flat ``{"rmse.q1": ..., ...}``."""
         return {f"{m}.{jn}": float(v[j]) for m, v in self.values.items() for j, jn in enumerate(JOINT_NAMES)}
-
-
-def hf_power_fraction(u: np.ndarray, fs: float, cutoff: float, nperseg: int | None = None) -> np.ndarray:
-    """Fraction of the power of each column of ``u`` above ``cutoff`` Hz (Welch, mean removed).
-
-    Returns NaN for a column with no power (constant signal) or too few samples.
-    """
-    from scipy.signal import welch
-
-    u = np.asarray(u, dtype=float)
-    n = u.shape[0]
-    out = np.full(u.shape[1], np.nan)
-    if n < 16:
-        return out
-    seg = nperseg or min(n, 4096)
-    f, P = welch(u, fs=fs, nperseg=seg, axis=0, detrend="constant")
-    total = P.sum(axis=0)
-    hi = P[f > cutoff].sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = np.where(total > 0, hi / total, np.nan)
-    out[:] = frac
-    return out
 
 
 def compute_metrics(

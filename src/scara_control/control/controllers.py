@@ -143,14 +143,13 @@ class CompiledController(Controller):
             fz = (pk.centers, pk.sigmas, pk.peaks_by_rule, pk.out_grid, pk.out_mf_by_rule, pk.N, pk.K1, pk.K2)
         else:
             fz = _NO_FUZZY
-        pack = ControllerPack(codes, gains, mp, *(np.ascontiguousarray(x, dtype=np.float64) for x in fz))
-        for arr in pack:
-            arr.setflags(write=False)
+        # Writable copies (one array type for every kernel call); treat them as read-only.
+        pack = ControllerPack(codes, gains, mp.copy(), *(np.array(x, dtype=np.float64) for x in fz))
         object.__setattr__(self, "_pack", pack)
         object.__setattr__(self, "_scratch", (np.empty(4), np.empty(4)))
 
     def pack(self) -> ControllerPack:
-        """The arrays the compiled kernels read."""
+        """The arrays the compiled kernels read (do not modify them)."""
         return self._pack  # type: ignore[attr-defined]
 
     def initial_state(self) -> np.ndarray:

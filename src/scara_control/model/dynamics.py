@@ -39,7 +39,9 @@ class DynamicsModel:
         if not isinstance(robot, Robot):
             raise ValueError(f"robot must be a scara_control.Robot, got {type(robot).__name__}")
         self._robot = robot
-        self._p = robot.as_array()
+        # A private writable copy: every kernel entry point sees the same array type (numba
+        # compiles read-only arrays as a distinct type, i.e. a second time).
+        self._p = robot.as_array().copy()
 
     @property
     def robot(self) -> Robot:
@@ -48,7 +50,7 @@ class DynamicsModel:
 
     @property
     def params(self) -> np.ndarray:
-        """Packed parameter vector (read-only) passed to the compiled kernels."""
+        """Packed parameter vector passed to the compiled kernels (do not modify it)."""
         return self._p
 
     def with_robot(self, robot: Robot) -> DynamicsModel:

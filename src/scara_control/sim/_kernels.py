@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from scara_control._jit import njit, prange
+from scara_control._jit import njit
 from scara_control.control import _kernels as CK
 from scara_control.model import _kernels as dyn
 from scara_control.sim import _metrics as MK
@@ -108,37 +108,41 @@ def rhs(kind, p, pert, t, q, qd, u, dnoise, qdd):
 
 
 @njit
-def integrate_interval(kind, p, pert, integrator, t0, dt, n_sub, q, qd, u, dnoise,
-                       qs, vs, v2, v3, a1, a2, a3, a4):
+def integrate_interval(kind, p, pert, integrator, t0, dt, n_sub, q, qd, u, dnoise, qs, vs, a, accq, accv):
     """Advance ``(q, qd)`` in place by ``n_sub`` steps of ``dt`` from ``t0`` with ``u`` held.
 
-    Scratch: ``qs, vs, v2, v3, a1..a4`` (4,) for the RK4 stages.
+    Classical RK4 (or explicit Euler) written as a loop over its stages, so that the inlined
+    right-hand side appears once in the compiled code (compile time). Scratch (4,) arrays: ``qs, vs``
+    (stage state), ``a`` (stage acceleration), ``accq, accv`` (weighted sums of the stages).
     """
-    h2 = 0.5 * dt
-    h6 = dt / 6.0
+    n_stages = 1 if integrator == INTEGRATOR_EULER else 4
     for i in range(n_sub):
         t = t0 + i * dt
-        rhs(kind, p, pert, t, q, qd, u, dnoise, a1)
-        if integrator == INTEGRATOR_EULER:
-            for j in range(4):
-                q[j] += dt * qd[j]
-                qd[j] += dt * a1[j]
-            continue
         for j in range(4):
-            qs[j] = q[j] + h2 * qd[j]
-            v2[j] = qd[j] + h2 * a1[j]
-        rhs(kind, p, pert, t + h2, qs, v2, u, dnoise, a2)
+            qs[j] = q[j]
+            vs[j] = qd[j]
+            accq[j] = 0.0
+            accv[j] = 0.0
+        for stage in range(n_stages):
+            # RK4 tableau: c = (0, 1/2, 1/2, 1), b = (1, 2, 2, 1)/6
+            c = 0.0 if stage == 0 else (1.0 if stage == 3 else 0.5)
+            b = 1.0 if (stage == 0 or stage == 3) else 2.0
+            rhs(kind, p, pert, t + c * dt, qs, vs, u, dnoise, a)
+            if stage < n_stages - 1:
+                cn = 1.0 if stage == 2 else 0.5  # c of the next stage
+                for j in range(4):
+                    accq[j] += b * vs[j]
+                    accv[j] += b * a[j]
+                    qs[j] = q[j] + cn * dt * vs[j]
+                    vs[j] = qd[j] + cn * dt * a[j]
+            else:
+                for j in range(4):
+                    accq[j] += b * vs[j]
+                    accv[j] += b * a[j]
+        scale = dt if n_stages == 1 else dt / 6.0
         for j in range(4):
-            qs[j] = q[j] + h2 * v2[j]
-            v3[j] = qd[j] + h2 * a2[j]
-        rhs(kind, p, pert, t + h2, qs, v3, u, dnoise, a3)
-        for j in range(4):
-            qs[j] = q[j] + dt * v3[j]
-            vs[j] = qd[j] + dt * a3[j]
-        rhs(kind, p, pert, t + dt, qs, vs, u, dnoise, a4)
-        for j in range(4):
-            q[j] += h6 * (qd[j] + 2.0 * v2[j] + 2.0 * v3[j] + vs[j])
-            qd[j] += h6 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
+            q[j] += scale * accq[j]
+            qd[j] += scale * accv[j]
 
 
 @njit
@@ -228,10 +232,10 @@ def run(kind, p, pert, integrator, dt, n_sub, Tc, t0,
          ref_q, ref_qd, ref_qdd, q, qd, state, qlo, qhi, u_bound,
          rec_t, rec_q, rec_qd, rec_u, rec_s, rec_k, do_metrics, t_ss, band, metrics_out, status,
          w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14], w[15],
-         w[16], w[17], w[18], w[19], w[20], w[21], w[22], w[23], acc, sc)
+         w[16], w[17], w[18], w[19], w[20], acc, sc)
 
 
-N_WORK = 24
+N_WORK = 21
 
 
 @njit
@@ -240,7 +244,7 @@ def loop(kind, p, pert, integrator, dt, n_sub, Tc, t0,
          ref_q, ref_qd, ref_qdd, q, qd, state, qlo, qhi, u_bound,
          rec_t, rec_q, rec_qd, rec_u, rec_s, rec_k, do_metrics, t_ss, band, metrics_out, status,
          qm, qdm, qr, qdr, qddr, u_cmd, u_app, u_prev, u_delayed, s, k, e, ed, a, tmp, dnoise,
-         qs, vs, v2, v3, a1, a2, a3, a4, acc, sc):
+         qs, vs, sa, sq, sv, acc, sc):
     """The loop of :func:`run`, allocation-free (compiled without reference counting); every
     scratch array is passed in. ``u_app, u_prev, u_delayed, dnoise`` must start at zero."""
     n = ref_q.shape[0]
@@ -287,26 +291,8 @@ def loop(kind, p, pert, integrator, dt, n_sub, Tc, t0,
             MK.metrics_update(acc, sc, t, e, ed, s, u_app, t_ss, band)
         done = i + 1
         if i < n - 1:
-            integrate_interval(kind, p, pert, integrator, t, dt, n_sub, q, qd, u_app, dnoise,
-                               qs, vs, v2, v3, a1, a2, a3, a4)
+            integrate_interval(kind, p, pert, integrator, t, dt, n_sub, q, qd, u_app, dnoise, qs, vs, sa, sq, sv)
             advance_noise(pert, Tc, dnoise)
     status[2] = done
     if do_metrics:
         MK.metrics_finalize(acc, sc, metrics_out)
-
-
-@njit(parallel=True, allocates=True)
-def run_batch(kind, P, PERT, integrator, dt, n_sub, Tc, t0,
-              codes, GAINS, MP, fz_centers, fz_sigmas, fz_peaks, fz_grid, fz_outmf, FZ_N, FZ_K1, FZ_K2,
-              ref_q, ref_qd, ref_qdd, X0, state0, qlo, qhi, u_bound, t_ss, band, metrics_out, status):
-    """``run`` for each row of the per-run arrays (plant parameters, perturbations, gains, controller
-    model, fuzzy normalisation, initial state), in parallel, keeping only metrics and status."""
-    n_runs = X0.shape[0]
-    empty_t = np.empty(0)
-    empty_4 = np.empty((0, 4))
-    for r in prange(n_runs):
-        run(kind, P[r], PERT[r], integrator, dt, n_sub, Tc, t0,
-            codes, GAINS[r], MP[r], fz_centers, fz_sigmas, fz_peaks, fz_grid, fz_outmf, FZ_N[r], FZ_K1[r], FZ_K2[r],
-            ref_q, ref_qd, ref_qdd, X0[r], state0, qlo, qhi, u_bound,
-            empty_t, empty_4, empty_4, empty_4, empty_4, empty_4,
-            True, t_ss, band, metrics_out[r], status[r])

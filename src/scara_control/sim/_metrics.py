@@ -26,6 +26,12 @@ import numpy as np
 
 from scara_control._jit import njit
 
+DEFAULT_BAND = 1e-2
+"""Default steady-state band on |s| (units of s: rad/s or m/s) for reaching time and the
+Lyapunov check; it must exceed the discrete-time chattering amplitude (~ Q control_dt)."""
+DEFAULT_HF_CUTOFF = 25.0
+"""Default cut-off (Hz) above which torque power counts as chattering."""
+
 # Finalised metric rows (N_METRICS, 4).
 (M_RMSE, M_MAX_E, M_MAX_E_SS, M_IAE, M_ISE, M_ITAE, M_RMSE_ED, M_MAX_ED, M_MAX_ED_SS, M_ENERGY, M_RMS_U,
  M_PEAK_U, M_TV, M_TV_PER_S, M_SWITCH_PER_S, M_MAX_S_SS, M_REACH_TIME, M_LYAP_FRACTION) = range(18)
@@ -156,3 +162,23 @@ def metrics_from_series(t, e, ed, s, u, t_ss, band, out):
     for k in range(t.shape[0]):
         metrics_update(acc, sc, t[k], e[k], ed[k], s[k], u[k], t_ss, band)
     metrics_finalize(acc, sc, out)
+
+
+def hf_power_fraction(u: np.ndarray, fs: float, cutoff: float, nperseg: int | None = None) -> np.ndarray:
+    """Fraction of the power of each column of ``u`` above ``cutoff`` Hz (Welch, mean removed per
+    segment of ``min(n, 4096)`` samples). NaN for a column with no power or fewer than 16 samples.
+
+    The one metric that needs the whole series (not a streaming kernel).
+    """
+    from scipy.signal import welch
+
+    u = np.asarray(u, dtype=float)
+    out = np.full(u.shape[1], np.nan)
+    if u.shape[0] < 16:
+        return out
+    f, P = welch(u, fs=fs, nperseg=nperseg or min(u.shape[0], 4096), axis=0, detrend="constant")
+    total = P.sum(axis=0)
+    hi = P[f > cutoff].sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[:] = np.where(total > 0, hi / total, np.nan)
+    return out

@@ -140,8 +140,8 @@ class Perturbations:
         object.__setattr__(self, "_packed", self._pack())
 
     def pack(self) -> np.ndarray:
-        """The perturbation vector read by the compiled kernels (layout ``PT_*`` in sim/_kernels)."""
-        return self._packed
+        """A copy of the perturbation vector read by the compiled kernels (layout ``PT_*``)."""
+        return self._packed.copy()
 
     def _pack(self) -> np.ndarray:
         pert = SK.neutral_perturbations()
@@ -168,7 +168,6 @@ class Perturbations:
             pert[SK.PT_RATE_MAX:SK.PT_RATE_MAX + 4] = a.rate_max
             pert[SK.PT_DELAY] = a.delay
         pert[SK.PT_SEED] = self.seed
-        pert.setflags(write=False)
         return pert
 
     @property

@@ -231,6 +231,7 @@ def simulate(
         "wall_time_s": wall,
         "status": "ok" if code == SK.STATUS_OK else "diverged",
         "status_message": SK.STATUS_MESSAGES[code],
+        "status_code": code,
         "fail_time": None if code == SK.STATUS_OK else float(status[1]),
     }
     return Result(
@@ -258,7 +259,7 @@ def _python_loop(plant, controller, pr, x0, pert, rtol, atol, rec_t, rec, status
     qm, qdm = np.empty(4), np.empty(4)
     u_app, u_prev, u_delayed = np.zeros(4), np.zeros(4), np.zeros(4)
     dnoise = np.zeros(4)
-    stages = tuple(np.empty(4) for _ in range(8))
+    stages = tuple(np.empty(4) for _ in range(5))
     delay = pert[SK.PT_DELAY] > 0
     integ = INTEGRATORS[pr.integrator]
     SK.seed_noise(int(pert[SK.PT_SEED]))

@@ -1,0 +1,245 @@
+"""``simulate_batch``: many closed-loop runs at once, reduced to per-run metrics in the loop.
+
+The runs differ in any per-run quantity - plant parameters (same model kind), controller gains
+and internal model (same control law), perturbations, initial state - and share the reference,
+the timing and the control law. The compiled single-run kernel runs each with recording off and
+keeps only the streaming metrics of docs/metrics.md, so memory does not grow with the horizon.
+Runs are spread over threads: the compiled kernels release the GIL, so no separate parallel
+kernel has to be compiled. ``keep_series=True`` records every run and returns full
+:class:`Result` objects as well.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from scara_control.control.controllers import CompiledController
+from scara_control.model.dynamics import DynamicsModel
+from scara_control.model.params import JOINT_NAMES
+from scara_control.sim import _kernels as SK
+from scara_control.sim import _metrics as MK
+from scara_control.sim.perturbations import Perturbations
+from scara_control.sim.result import Result
+from scara_control.sim.simulate import (
+    INTEGRATORS,
+    SimulationError,
+    check_friction_stiffness,
+    initial_state,
+    prepare,
+    simulate,
+)
+
+__all__ = ["simulate_batch", "BatchResult"]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-run metrics (``metrics[i, m, j]``: run i, metric m of ``names``, joint j) and status."""
+
+    metrics: np.ndarray
+    status: np.ndarray
+    fail_time: np.ndarray
+    names: tuple[str, ...] = MK.METRIC_NAMES
+    meta: dict[str, Any] = field(default_factory=dict)
+    results: list[Result] | None = None
+
+    def __len__(self) -> int:
+        return int(self.metrics.shape[0])
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Boolean per run: completed without divergence."""
+        return self.status == SK.STATUS_OK
+
+    def metric(self, name: str) -> np.ndarray:
+        """Values of one metric, shape (n_runs, 4)."""
+        try:
+            return self.metrics[:, self.names.index(name), :]
+        except ValueError:
+            raise KeyError(f"unknown metric {name!r}; known: {', '.join(self.names)}") from None
+
+    def status_messages(self) -> list[str]:
+        return [SK.STATUS_MESSAGES[int(c)] for c in self.status]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Flat columns: ``run``, ``status``, ``fail_time``, then ``<metric>.<joint>``."""
+        cols: dict[str, np.ndarray] = {
+            "run": np.arange(len(self)),
+            "status": np.array(["ok" if c == SK.STATUS_OK else "diverged" for c in self.status]),
+            "reason": np.array(self.status_messages()),
+            "fail_time": self.fail_time,
+        }
+        for m, name in enumerate(self.names):
+            for j, jn in enumerate(JOINT_NAMES):
+                cols[f"{name}.{jn}"] = self.metrics[:, m, j]
+        return cols
+
+    def to_dataframe(self):  # noqa: ANN201 - pandas optional
+        try:
+            import pandas as pd
+        except ImportError:  # pragma: no cover
+            raise ValueError("to_dataframe needs pandas: pip install 'scara-control[io]'") from None
+        return pd.DataFrame(self.columns())
+
+
+def _per_run(name: str, value: Any, n: int | None) -> list[Any]:
+    items = list(value) if isinstance(value, (list, tuple)) else [value]
+    if n is not None and len(items) not in (1, n):
+        raise SimulationError(f"{name} has {len(items)} entries but the batch has {n} runs")
+    return items
+
+
+def _stack(items: list[Any], n: int) -> list[Any]:
+    return items * n if len(items) == 1 else items
+
+
+def simulate_batch(
+    plant: DynamicsModel | Sequence[DynamicsModel],
+    controller: CompiledController | Sequence[CompiledController],
+    reference: Any,
+    t_final: float,
+    *,
+    dt: float = 1e-4,
+    control_dt: float | None = None,
+    integrator: str = "rk4",
+    q0: Any = None,
+    qd0: Any = None,
+    perturbations: Perturbations | Sequence[Perturbations] | None = None,
+    t0: float = 0.0,
+    limit_margin: float | None = 0.25,
+    u_bound: float = 1e6,
+    t_ss: float | None = None,
+    band: float | Sequence[float] = MK.DEFAULT_BAND,
+    keep_series: bool = False,
+    n_threads: int | None = None,
+) -> BatchResult:
+    """Run ``n`` simulations and return their metrics (:class:`BatchResult`).
+
+    Each of ``plant``, ``controller``, ``perturbations`` may be one object (shared) or a sequence
+    of ``n``; ``q0`` and ``qd0`` may be (4,) or (n, 4). All plants must be the same model kind
+    and all controllers the same control law (same class, surface, reaching law and fuzzy
+    membership functions; gains, N, K1, K2 and internal-model parameters may differ). Options as
+    :func:`simulate`; ``t_ss`` and ``band`` as :func:`compute_metrics` (the high-frequency power
+    fraction needs series: it is NaN unless ``keep_series``). ``n_threads``: worker threads
+(default: the number of CPUs).
+    """
+    plants = _per_run("plant", plant, None)
+    ctrls = _per_run("controller", controller, None)
+    perts = _per_run("perturbations", perturbations, None)
+    Q0 = None if q0 is None else np.atleast_2d(np.asarray(q0, dtype=float))
+    QD0 = None if qd0 is None else np.atleast_2d(np.asarray(qd0, dtype=float))
+    sizes = {len(plants), len(ctrls), len(perts)} | {a.shape[0] for a in (Q0, QD0) if a is not None}
+    n = max(sizes)
+    for name, items in (("plant", plants), ("controller", ctrls), ("perturbations", perts)):
+        _per_run(name, items, n)
+    for name, arr in (("q0", Q0), ("qd0", QD0)):
+        if arr is not None and (arr.ndim != 2 or arr.shape[1] != 4 or arr.shape[0] not in (1, n)):
+            raise SimulationError(f"{name} must have shape (4,) or ({n}, 4), got {arr.shape}")
+    plants, ctrls, perts = _stack(plants, n), _stack(ctrls, n), _stack(perts, n)
+    for i, p in enumerate(plants):
+        if not isinstance(p, DynamicsModel):
+            raise SimulationError(f"plant[{i}] must be a DynamicsModel, got {type(p).__name__}")
+        if p.kind != plants[0].kind:
+            raise SimulationError(
+                f"plant[{i}] is {p.name!r} but plant[0] is {plants[0].name!r}: one model kind per batch"
+            )
+    for i, c in enumerate(ctrls):
+        if not isinstance(c, CompiledController):
+            raise SimulationError(f"controller[{i}] must be a built-in controller for the batch path")
+    ref_pack = ctrls[0].pack()
+    for i, c in enumerate(ctrls):
+        pk = c.pack()
+        same = np.array_equal(pk.codes, ref_pack.codes) and all(
+            np.array_equal(getattr(pk, f), getattr(ref_pack, f))
+            for f in ("fz_centers", "fz_sigmas", "fz_peaks", "fz_grid", "fz_outmf"))
+        if not same:
+            raise SimulationError(
+                f"controller[{i}] ({c.name}) has a different control law or fuzzy rule base than controller[0] "
+                f"({ctrls[0].name}); run one batch per control law")
+    for i, pt in enumerate(perts):
+        if pt is not None and not isinstance(pt, Perturbations):
+            raise SimulationError(f"perturbations[{i}] must be a Perturbations object or None")
+    if integrator == "adaptive":
+        raise SimulationError("simulate_batch needs a fixed-step integrator ('rk4' or 'euler')")
+
+    pr = prepare(plants[0], reference, t_final, dt=dt, control_dt=control_dt, integrator=integrator, t0=t0,
+                 limit_margin=limit_margin, u_bound=u_bound)
+    X0 = np.empty((n, 8))
+    PERT = np.empty((n, SK.N_PERT))
+    for i in range(n):
+        X0[i] = initial_state(plants[i], pr, None if Q0 is None else Q0[min(i, Q0.shape[0] - 1)],
+                              None if QD0 is None else QD0[min(i, QD0.shape[0] - 1)])
+        PERT[i] = (perts[i] or Perturbations()).pack()
+        check_friction_stiffness(plants[i], PERT[i], X0[i], pr.dt)
+        lo, hi = plants[i].robot.limits
+        if not np.array_equal(lo, plants[0].robot.limits[0]) or not np.array_equal(hi, plants[0].robot.limits[1]):
+            raise SimulationError(f"plant[{i}] has other joint limits than plant[0]; one set of limits per batch")
+    t_ss_v = float(pr.t_grid[0] + 0.5 * (pr.t_grid[-1] - pr.t_grid[0])) if t_ss is None else float(t_ss)
+    band_v = np.broadcast_to(np.asarray(band, dtype=float), (4,)).copy()
+    if np.any(~np.isfinite(band_v)) or np.any(band_v <= 0):
+        raise SimulationError(f"band must be positive, got {band!r}")
+
+    meta = {"n_runs": n, "dt": pr.dt, "control_dt": pr.Tc, "integrator": integrator, "t0": pr.t0,
+            "t_final": float(pr.t_grid[-1]), "plant_model": plants[0].name, "controller": ctrls[0].name,
+            "t_ss": t_ss_v, "band": band_v.tolist(), "n_steps": pr.n}
+    wall = time.perf_counter()
+    if keep_series:
+        results = _series_batch(plants, ctrls, perts, reference, t_final, X0, dt, control_dt, integrator, t0,
+                                limit_margin, u_bound, n_threads)
+        metrics = np.full((n, len(MK.METRIC_NAMES) + 1, 4), np.nan)
+        status = np.array([r.meta["status_code"] for r in results], dtype=np.int64)
+        fail = np.array([np.nan if r.ok else r.meta["fail_time"] for r in results])
+        for i, r in enumerate(results):
+            arrays = [np.ascontiguousarray(a) for a in (r.e, r.ed, r.s, r.u)]
+            MK.metrics_from_series(np.ascontiguousarray(r.t), *arrays, t_ss_v, band_v, metrics[i, :-1])
+            metrics[i, -1] = MK.hf_power_fraction(r.u, 1.0 / pr.Tc, MK.DEFAULT_HF_CUTOFF)
+        meta["wall_time_s"] = time.perf_counter() - wall
+        return BatchResult(metrics, status, fail, (*MK.METRIC_NAMES, "hf_power_fraction"), meta, results)
+
+    packs = [c.pack() for c in ctrls]
+    P = np.ascontiguousarray([p.params for p in plants])
+    GAINS = np.ascontiguousarray([pk.gains for pk in packs])
+    MP = np.ascontiguousarray([pk.mp for pk in packs])
+    FZ_N = np.ascontiguousarray([pk.fz_N for pk in packs])
+    FZ_K1 = np.ascontiguousarray([pk.fz_K1 for pk in packs])
+    FZ_K2 = np.ascontiguousarray([pk.fz_K2 for pk in packs])
+    out = np.empty((n, MK.N_METRICS, 4))
+    st = np.zeros((n, 3))
+    state0 = ctrls[0].initial_state()
+    empty_t, empty_4 = np.empty(0), np.empty((0, 4))
+    pk0 = ref_pack
+
+    def one(i: int) -> None:
+        # The single-run kernel with recording off and metrics on; it releases the GIL, so the
+        # threads run in parallel (no separate parallel kernel to compile).
+        SK.run(plants[0].kind, P[i], PERT[i], INTEGRATORS[integrator], pr.dt, pr.n_sub, pr.Tc, pr.t0,
+               pk0.codes, GAINS[i], MP[i], pk0.fz_centers, pk0.fz_sigmas, pk0.fz_peaks, pk0.fz_grid, pk0.fz_outmf,
+               FZ_N[i], FZ_K1[i], FZ_K2[i], pr.ref_q, pr.ref_qd, pr.ref_qdd, X0[i], state0, pr.qlo, pr.qhi,
+               pr.u_bound, empty_t, empty_4, empty_4, empty_4, empty_4, empty_4, True, t_ss_v, band_v, out[i], st[i])
+
+    workers = max(1, int(n_threads or os.cpu_count() or 1))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(one, range(n)))
+    meta["wall_time_s"] = time.perf_counter() - wall
+    metrics = np.concatenate([out, np.full((n, 1, 4), np.nan)], axis=1)
+    return BatchResult(metrics, st[:, 0].astype(np.int64), np.where(st[:, 0] == 0, np.nan, st[:, 1]),
+                       (*MK.METRIC_NAMES, "hf_power_fraction"), meta, None)
+
+
+def _series_batch(plants, ctrls, perts, reference, t_final, X0, dt, control_dt, integrator, t0, limit_margin,
+                  u_bound, n_threads) -> list[Result]:
+    def one(i: int) -> Result:
+        return simulate(plants[i], ctrls[i], reference, t_final, dt=dt, control_dt=control_dt, integrator=integrator,
+                        q0=X0[i, :4], qd0=X0[i, 4:], perturbations=perts[i], t0=t0, limit_margin=limit_margin,
+                        u_bound=u_bound, backend="compiled")
+
+    workers = n_threads or min(len(plants), 2)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(one, range(len(plants))))
