@@ -89,6 +89,6 @@ def test_batch_validation(setup):
     with pytest.raises(SimulationError, match="fixed-step integrator"):
         simulate_batch(plant, ctrls[0], sc.reference, 0.1, integrator="adaptive")
     with pytest.raises(SimulationError, match=r"q0 must have shape \(4,\) or \(2, 4\)"):
-        simulate_batch(plant, ctrls[:2], sc.reference, 0.1, q0=np.zeros((3, 4)))
+        simulate_batch(plant, ctrls[:2], sc.reference, 0.1, q0=np.zeros((2, 3)))
     with pytest.raises(KeyError, match="unknown metric 'rms'"):
         simulate_batch(plant, ctrls[0], sc.reference, 0.05).metric("rms")
