@@ -29,7 +29,8 @@ def good_evidence() -> Evidence:
                    peak_abs_u=50.0, control_energy=5e2, lyapunov_fraction=1.0)
     runs = {"thesis": {"thesis": {"SMC": smc, "SMC-exp": exp, "FSMC": fsmc},
                        "thesis-offset": {"SMC": smc, "SMC-exp": exp, "FSMC": fsmc}}}
-    decay = {"thesis": {"rate": np.full(4, np.nan), "r2": np.full(4, np.nan)}}
+    # decade times shrinking tenfold: a finite-time approach
+    decay = {"thesis": {"FSMC": np.tile([1e-2, 1e-3, 1e-4, 1e-5], (4, 1))}}
     return Evidence(runs=runs, decay=decay)
 
 
@@ -78,8 +79,16 @@ def test_lyapunov_uses_the_offset_scenario():
 
 def test_finite_time_reaching_fails_on_exponential_decay():
     ev = good_evidence()
-    ev = Evidence(runs=ev.runs, decay={"thesis": {"rate": np.full(4, 80.0), "r2": np.full(4, 0.9999)}})
+    constant = np.tile([0.019, 0.019, 0.0191, 0.019], (4, 1))  # ln(10)/120 per decade: exponential
+    ev = Evidence(runs=ev.runs, decay={"thesis": {"FSMC": constant}})
     assert verdicts(ev)["finite_time"].status == FAILS
+    mixed = constant.copy()
+    mixed[2] = [1e-2, 1e-3, 1e-4, np.nan]
+    assert verdicts(Evidence(runs=ev.runs, decay={"thesis": {"FSMC": mixed}}))["finite_time"].status == DEPENDS
+    too_short = np.full((4, 4), np.nan)
+    too_short[:, 0] = 0.02
+    v = verdicts(Evidence(runs=ev.runs, decay={"thesis": {"FSMC": too_short}}))["finite_time"]
+    assert v.status == DEPENDS and v.explanation.startswith("no data")
 
 
 def test_sensitivity_cases_enter_the_chattering_verdict():

@@ -25,6 +25,33 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Re-run the thesis's experiments and write the checked report."""
+    from scara_control.experiments.reproduce import MODELS, reproduce
+
+    models = MODELS if args.model == "both" else (args.model,)
+    out = reproduce(args.out, models=models, fmt=args.format, quiet=args.quiet, t_final=args.t_final,
+                    animate=args.animate)
+    if not args.quiet:
+        width = max(len(v["key"]) for v in out.verdicts)
+        for v in out.verdicts:
+            print(f"  {v['key']:<{width}}  {v['verdict']}")
+        print(f"wrote {out.report}")
+    return 0
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    """Animate a saved run (top and side views)."""
+    from scara_control.analysis.animation import animate
+    from scara_control.sim.result import Result
+
+    result = Result.load(args.result)
+    out = Path(args.out) if args.out else Path(args.result).with_suffix(".gif")
+    path = animate(result, out, fps=args.fps)
+    print(f"wrote {path}")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """Print FK/IK and dynamics of the thesis robot and write a plot of the arm."""
     from scara_control.experiments.demo import run_demo
@@ -47,6 +74,16 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     from scara_control import __version__
 
@@ -54,6 +91,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"scara-control {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
+
+    p = sub.add_parser("reproduce", help="re-run the thesis's experiments; write the checked HTML report")
+    p.add_argument("--out", default="scara-report", help="output folder (default: %(default)s)")
+    p.add_argument("--model", choices=("thesis", "rigid-body", "both"), default="both",
+                   help="plant model(s): the thesis's equations, rigid-body physics, or both (default)")
+    p.add_argument("--format", choices=("png", "svg", "pdf"), default="png", help="figure format")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--animate", action="store_true", help="also write an animation of the FSMC run (GIF)")
+    p.add_argument("--t-final", type=_positive_float, default=None, metavar="SECONDS",
+                   help="shorten every run (quick check; default: the thesis's 4 s)")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("animate", help="animate a saved run (.npz or .parquet) as GIF or MP4")
+    p.add_argument("result", metavar="RESULT", help="a result file written by scara simulate/reproduce")
+    p.add_argument("--out", default=None, metavar="FILE", help="output .gif or .mp4 (default: RESULT.gif)")
+    p.add_argument("--fps", type=_positive_float, default=25.0, help="frames per second (default: 25)")
+    p.set_defaults(func=cmd_animate)
 
     p = sub.add_parser("demo", help="FK/IK and dynamics of the thesis robot, and a plot")
     p.add_argument("--out", default="scara-demo", help="output folder (default: %(default)s)")
@@ -64,6 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=("urdf", "mjcf"), required=True)
     p.add_argument("--out", required=True, metavar="FILE", help="file to write")
     p.set_defaults(func=cmd_export)
+
+    from scara_control.experiments import commands
+
+    commands.add_simulate_parser(sub)
+    commands.add_init_parser(sub)
     return parser
 
 

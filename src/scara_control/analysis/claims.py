@@ -46,8 +46,8 @@ class Evidence:
 
     ``runs[model][scenario][controller]`` -> Metrics for the main runs (scenario "thesis" = on the
     reference, "thesis-offset" = initial error at rest); ``sensitivity[model][controller]`` ->
-    list of ``(control_dt, Metrics)``; ``decay[model]`` -> fitted exponential decay rate of |s|
-    (1/s, per joint) near the surface in the nominal-model FSMC run, with the R^2 of the fit.
+    list of ``(control_dt, Metrics)``; ``decay[label]["FSMC"]`` -> (4, n) times |s| takes to fall
+    through successive decades (1 -> 1e-1 -> ...) under FSMC's reaching law (NaN where not reached).
     """
 
     runs: dict[str, dict[str, dict[str, Metrics]]]
@@ -201,19 +201,35 @@ def _lyapunov(ev: Evidence) -> Verdict:
                     "Rule: V = s^2/2 never increases while |s| is outside the band (eqs. 4.14-4.17).")
 
 
+EXPONENTIAL_RATIO = 0.5
+"""Successive decade times of |s| that stay above half of each other mean an exponential approach."""
+FINITE_TIME_RATIO = 0.2
+"""Successive decade times shrinking at least fivefold mean a finite-time approach."""
+
+
 def _finite_time(ev: Evidence) -> Verdict:
     cases, parts = [], []
     for model, d in ev.decay.items():
-        rate, r2 = d["rate"], d["r2"]
+        times = d["FSMC"]
+        ratios = []
         for j in range(4):
-            exponential = bool(np.isfinite(rate[j]) and r2[j] > 0.99)
-            cases.append((f"{model} {JOINT_NAMES[j]}", not exponential))
-        parts.append(f"{model}: fitted decay rate of |s| " + ", ".join(
-            f"{JOINT_NAMES[j]} {_fmt(rate[j])}/s (R^2 {_fmt(r2[j])})" for j in range(4)))
+            tj = times[j][np.isfinite(times[j])]
+            if tj.size < 3:
+                ratios.append(math.nan)
+                continue  # not enough decades to tell
+            ratio = tj[-1] / tj[-2]  # the asymptotic behaviour: the last two decades
+            ratios.append(ratio)
+            if ratio >= EXPONENTIAL_RATIO:
+                cases.append((f"{model} {JOINT_NAMES[j]}", False))
+            elif ratio <= FINITE_TIME_RATIO:
+                cases.append((f"{model} {JOINT_NAMES[j]}", True))
+        parts.append(f"{model}: ratio of the last two decade times of |s| " + ", ".join(
+            f"{JOINT_NAMES[j]} {_fmt(r)}" for j, r in enumerate(ratios)))
     return _combine(cases, "; ".join(parts),
-                    "Rule: finite-time reaching fails where |s| near the surface decays exponentially (log|s| linear "
-                    "in t, R^2 > 0.99) instead of reaching 0. Analytically, exp(-alpha/|s|) vanishes faster than any "
-                    "power of |s|, so s dot ~ -k s near s = 0.")
+                    f"Rule: with >= 3 decades of |s| measured, a last decade time at least {EXPONENTIAL_RATIO:g}x "
+                    f"the one before means an exponential approach (no finite-time reaching); at most "
+                    f"{FINITE_TIME_RATIO:g}x, finite-time. Analytically, exp(-alpha/|s|) vanishes "
+                    "faster than any power of |s|, so s dot ~ -k s near s = 0.")
 
 
 CLAIMS: tuple[Claim, ...] = (

@@ -23,11 +23,64 @@ from matplotlib.figure import Figure
 
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
-__all__ = ["plot_result", "compare", "PLOT_KINDS", "FIGSIZE"]
+__all__ = ["plot_result", "compare", "envelope", "fixed_layout", "PLOT_KINDS", "FIGSIZE", "MAX_POINTS"]
 
 FIGSIZE = (6.4, 3.6)
 PLOT_KINDS = ("overview", "torque", "sliding", "position", "position_error", "velocity", "velocity_error", "gain")
 _FORCE = ("N m", "N m", "N", "N m")
+
+
+MAX_POINTS = 3000
+"""Lines with more samples are drawn as their per-bin min/max envelope (visually identical at
+figure resolution; a chattering torque of 40 000 samples otherwise dominates rendering time)."""
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` reduced to the min and max of ``y`` in ``max_points // 2`` consecutive bins."""
+    n = t.shape[0]
+    if n <= max_points:
+        return t, y
+    bins = max_points // 2
+    k = -(-n // bins)
+    pad = bins * k - n
+    Y = np.concatenate([y, np.full(pad, y[-1])]).reshape(bins, k)
+    T = np.concatenate([t, np.full(pad, t[-1])]).reshape(bins, k)
+    with np.errstate(invalid="ignore"):
+        lo, hi = np.nanmin(Y, axis=1), np.nanmax(Y, axis=1)
+    tt = np.column_stack([T[:, 0], T[:, k // 2]]).ravel()
+    yy = np.column_stack([lo, hi]).ravel()
+    return tt, yy
+
+
+LOG_FLOOR = 1e-15
+"""Smallest magnitude drawn on log axes (rounding level of the signals); exact zeros are gaps."""
+
+
+def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, log: bool = False, **kw: Any) -> None:
+    if log:
+        # the upper envelope of |y|: the min of a bin would drag a log axis down to the zeros
+        a = np.abs(np.asarray(y, dtype=float))
+        n = t.shape[0]
+        if n > MAX_POINTS:
+            bins = MAX_POINTS // 2
+            k = -(-n // bins)
+            A = np.concatenate([a, np.full(bins * k - n, a[-1])]).reshape(bins, k)
+            t = np.concatenate([t, np.full(bins * k - n, t[-1])]).reshape(bins, k)[:, 0]
+            with np.errstate(invalid="ignore"):
+                a = np.nanmax(A, axis=1)
+        ax.semilogy(t, np.where(a >= LOG_FLOOR, a, np.nan), *args, **kw)
+    else:
+        ax.plot(*envelope(t, y), *args, **kw)
+
+
+def fixed_layout(fig: Figure, *, left: float = 0.8, right: float = 0.25, bottom: float = 0.55, top: float = 0.45,
+                 hspace: float = 0.45, wspace: float = 0.3) -> Figure:
+    """Fixed margins in inches (instead of constrained layout, which draws every figure twice: a
+    third of the report's rendering time). Generous enough for the labels used here."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        hspace=hspace, wspace=wspace)
+    return fig
 
 
 def _title(result: Any, what: str) -> str:
@@ -35,10 +88,10 @@ def _title(result: Any, what: str) -> str:
 
 
 def _single(result: Any, series: list[tuple[np.ndarray, str, dict]], ylabel: str, title: str) -> Figure:
-    fig = Figure(figsize=FIGSIZE, layout="constrained")
+    fig = fixed_layout(Figure(figsize=FIGSIZE))
     ax = fig.add_subplot()
     for y, label, style in series:
-        ax.plot(result.t, y, label=label, **style)
+        _line(ax, result.t, y, label=label, **style)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)
@@ -71,10 +124,10 @@ def _per_joint_figures(result: Any, kind: str, joints: Sequence[int]) -> list[Fi
 
 
 def _grid(result: Any, data: np.ndarray, joints: Sequence[int], ylabel: str, what: str) -> Figure:
-    fig = Figure(figsize=(6.4, 1.9 * len(joints) + 0.6), layout="constrained")
+    fig = fixed_layout(Figure(figsize=(6.4, 1.9 * len(joints) + 0.6)), hspace=0.25, top=0.4)
     axes = fig.subplots(len(joints), 1, sharex=True, squeeze=False)[:, 0]
     for ax, j in zip(axes, joints, strict=True):
-        ax.plot(result.t, data[:, j], lw=0.8)
+        _line(ax, result.t, data[:, j], lw=0.8)
         ax.set_ylabel(ylabel.format(j=j + 1, f=_FORCE[j], u=JOINT_UNITS[j]), fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
@@ -90,16 +143,16 @@ def plot_result(result: Any, kind: str = "overview", *, joints: Sequence[int] = 
     if not joints or any(j not in (0, 1, 2, 3) for j in joints):
         raise ValueError(f"joints must be a non-empty subset of 0..3, got {joints}")
     if kind == "overview":
-        fig = Figure(figsize=(11, 2.2 * len(joints) + 0.6), layout="constrained")
+        fig = fixed_layout(Figure(figsize=(11, 2.2 * len(joints) + 0.6)), hspace=0.2, wspace=0.35, top=0.4)
         axes = fig.subplots(len(joints), 3, sharex=True, squeeze=False)
         for row, j in enumerate(joints):
             a0, a1, a2 = axes[row]
-            a0.plot(result.t, result.q_ref[:, j], "k--", lw=1, label="desired")
-            a0.plot(result.t, result.q[:, j], lw=1, label="actual")
+            _line(a0, result.t, result.q_ref[:, j], "k--", lw=1, label="desired")
+            _line(a0, result.t, result.q[:, j], lw=1, label="actual")
             a0.set_ylabel(f"{JOINT_NAMES[j]} [{JOINT_UNITS[j]}]")
-            a1.plot(result.t, result.e[:, j], color="C3", lw=0.8)
+            _line(a1, result.t, result.e[:, j], color="C3", lw=0.8)
             a1.set_ylabel(f"e [{JOINT_UNITS[j]}]")
-            a2.plot(result.t, result.u[:, j], color="C2", lw=0.6)
+            _line(a2, result.t, result.u[:, j], color="C2", lw=0.6)
             a2.set_ylabel(f"u [{_FORCE[j]}]")
             for ax in axes[row]:
                 ax.grid(True, alpha=0.3)
@@ -140,15 +193,15 @@ def compare(results: Sequence[Any], signal: str = "e", *, joints: Sequence[int] 
         raise ValueError("compare needs at least one result")
     ylabel, get = _SIGNALS[signal]
     joints = tuple(joints)
-    fig = Figure(figsize=(10, 2.1 * ((len(joints) + 1) // 2) + 0.8), layout="constrained")
+    fig = fixed_layout(Figure(figsize=(10, 2.1 * ((len(joints) + 1) // 2) + 0.8)), hspace=0.5, wspace=0.25, top=0.4)
     axes = np.atleast_1d(fig.subplots((len(joints) + 1) // 2, min(2, len(joints)), squeeze=False).ravel())
     for ax, j in zip(axes, joints, strict=False):
         for i, r in enumerate(results):
             y = get(r)[:, j]
             if logy:
-                ax.semilogy(r.t, np.abs(y) + 1e-300, lw=0.8, color=f"C{i}", label=r.label)
+                _line(ax, r.t, y, log=True, lw=0.8, color=f"C{i}", label=r.label)
             else:
-                ax.plot(r.t, y, lw=0.8, color=f"C{i}", label=r.label)
+                _line(ax, r.t, y, lw=0.8, color=f"C{i}", label=r.label)
         lab = ylabel.format(j=j + 1, f=_FORCE[j], u=JOINT_UNITS[j], jn=JOINT_NAMES[j])
         ax.set_ylabel(f"|{lab}|" if logy else lab, fontsize=8)
         ax.set_xlabel("t [s]", fontsize=8)

@@ -166,8 +166,12 @@ def metrics_from_series(t, e, ed, s, u, t_ss, band, out):
 
 def hf_power_fraction(u: np.ndarray, fs: float, cutoff: float, nperseg: int | None = None) -> np.ndarray:
     """Fraction of the power of each column of ``u`` above ``cutoff`` Hz (Welch, mean removed per
-    segment of ``min(n, 4096)`` samples). NaN for a column with no power or fewer than 16 samples.
+    segment). NaN for a column with no power or fewer than 16 samples.
 
+    Segments last at least ``100 / cutoff`` seconds (4 s at the default 25 Hz; a power of two of
+    samples, at most the whole series), so the cut-off sits ~100 bins up and slow motion is not
+    smeared across it, whatever the sample rate; a fixed number of samples would put the cut-off
+    in the first bins at fast sampling.
     The one metric that needs the whole series (not a streaming kernel).
     """
     from scipy.signal import welch
@@ -176,7 +180,9 @@ def hf_power_fraction(u: np.ndarray, fs: float, cutoff: float, nperseg: int | No
     out = np.full(u.shape[1], np.nan)
     if u.shape[0] < 16:
         return out
-    f, P = welch(u, fs=fs, nperseg=nperseg or min(u.shape[0], 4096), axis=0, detrend="constant")
+    if nperseg is None:
+        nperseg = min(u.shape[0], 1 << max(4, math.ceil(math.log2(fs * 100.0 / cutoff))))
+    f, P = welch(u, fs=fs, nperseg=nperseg, axis=0, detrend="constant")
     total = P.sum(axis=0)
     hi = P[f > cutoff].sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):

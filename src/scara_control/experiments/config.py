@@ -1,0 +1,1111 @@
+"""Experiments described in TOML: parsing and validation into ready-to-run objects.
+
+:func:`load_config` reads a file, :func:`load_config_text` a string, :func:`load_preset` one of the
+package presets (:data:`PRESETS`: the thesis's experiments) and :func:`build_experiment` an
+already parsed dict. Each returns an :class:`Experiment` whose robot, plant, controllers (with
+their own models), reference, initial state, perturbations and options are built and validated
+when it is loaded, so a bad value fails before anything runs. :data:`EXAMPLE_CONFIG` (what
+``scara init`` writes) documents every key.
+
+Every problem raises :class:`ConfigError`, one line naming the file and the key path::
+
+    config.toml: controllers[2].K: K[3] must be positive, got -1
+    config.toml: controllers[0].lamda: unknown key (did you mean 'lam'?)
+
+Types are checked here (numbers, 4-vectors, choices); values by the objects' own constructors,
+whose ``ValueError`` is re-raised with the key path in front. Unknown keys are errors.
+:func:`apply_overrides` changes dotted paths (``"controllers[*].gravity"``) of the raw dict
+before validation. Running lives in :mod:`scara_control.experiments.run`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import importlib.resources
+import importlib.util
+import inspect
+import json
+import math
+import re
+import tomllib
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scara_control._validation import check_nonnegative, check_positive, check_vector
+from scara_control.analysis.metrics import DEFAULT_BAND, DEFAULT_HF_CUTOFF
+from scara_control.analysis.plots import PLOT_KINDS
+from scara_control.control.controllers import (
+    PID,
+    SMC,
+    BoundaryLayerSMC,
+    CompiledController,
+    ComputedTorque,
+    ExponentialSMC,
+    FuzzySMC,
+    SuperTwistingSMC,
+)
+from scara_control.control.fuzzy import DEFUZZIFIERS, FuzzyGainScheduler
+from scara_control.experiments.scenarios import THESIS_OFFSET, thesis_reference, thesis_scenario
+from scara_control.model.dynamics import DynamicsModel, dynamics_model
+from scara_control.model.kinematics import check_joint_limits
+from scara_control.model.params import JOINT_NAMES, JOINT_UNITS, Robot
+from scara_control.sim.perturbations import Actuator, Disturbance, Friction, Perturbations, SensorNoise
+from scara_control.sim.result import Result
+from scara_control.sim.simulate import INTEGRATORS, check_friction_stiffness, prepare, simulate
+from scara_control.trajectory import (
+    CartesianCircle,
+    CartesianLine,
+    Constant,
+    JointSpaceTrajectory,
+    LinearRamp,
+    Quintic,
+    Sinusoid,
+    SmoothRamp,
+    Trajectory,
+    ViaPoints,
+)
+
+__all__ = [
+    "ConfigError",
+    "Experiment",
+    "EXAMPLE_CONFIG",
+    "PRESETS",
+    "apply_overrides",
+    "build_experiment",
+    "file_stem",
+    "load_config",
+    "load_config_text",
+    "load_preset",
+]
+
+
+class ConfigError(ValueError):
+    """An experiment config is invalid; the message is one line naming the file and the key."""
+
+
+# ============================================================================ reading values
+_REQUIRED = object()
+
+
+def _show(value: Any) -> str:
+    """A value as TOML would spell it, shortened (for error messages)."""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, str):
+        text = json.dumps(value)
+    elif isinstance(value, float) and not math.isfinite(value):
+        text = "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    elif isinstance(value, int | float):
+        text = repr(value)
+    elif isinstance(value, dict):
+        return "a table"
+    elif isinstance(value, list):
+        text = "[" + ", ".join(_show(v) for v in value) + "]"
+    else:
+        text = str(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _suggest(word: str, choices: Any) -> str:
+    close = difflib.get_close_matches(word, [str(c) for c in choices], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _unknown(key: str, allowed: Any, where: str = "") -> str:
+    hint = _suggest(key, allowed)
+    return f"unknown key{where}" + (hint or f" (allowed: {', '.join(allowed) or 'none'})")
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+class _Ctx:
+    """The file being read: turns (key path, message) into a one-line :class:`ConfigError`."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def error(self, path: str, message: str) -> ConfigError:
+        text = " ".join(str(message).split())
+        return ConfigError(f"{self.source}: {path}: {text}" if path else f"{self.source}: {text}")
+
+
+def _number(ctx: _Ctx, path: str, v: Any) -> int | float:
+    if not _is_number(v):
+        raise ctx.error(path, f"expected a number, got {_show(v)}")
+    return v
+
+
+def _vector(ctx: _Ctx, path: str, v: Any, *, size: int = 4, broadcast: bool = True,
+            inf_string: bool = False) -> tuple[Any, ...]:
+    """A list of ``size`` numbers, or one number broadcast (when allowed); "inf" strings if allowed."""
+
+    def item(p: str, x: Any) -> Any:
+        if inf_string and isinstance(x, str) and x.strip().lower() in ("inf", "+inf", "infinity"):
+            return math.inf
+        if not _is_number(x):
+            raise ctx.error(p, f"expected a number{or_inf}, got {_show(x)}")
+        return x
+
+    or_inf = ' or "inf"' if inf_string else ""
+
+    what = "q1, q2, d3, q4" if size == 4 else "x, y" if size == 2 else ""
+    expected = f"{size} numbers" + (f" ({what})" if what else "") + (" or one number" if broadcast else "")
+    if isinstance(v, list):
+        if len(v) != size:
+            raise ctx.error(path, f"expected {expected}, got {len(v)} number{'s' * (len(v) != 1)}")
+        return tuple(item(f"{path}[{i}]", x) for i, x in enumerate(v))
+    if broadcast and (_is_number(v) or (inf_string and isinstance(v, str))):
+        return (item(path, v),) * size
+    raise ctx.error(path, f"expected {expected}, got {_show(v)}")
+
+
+def _numbers(ctx: _Ctx, path: str, v: Any) -> tuple[Any, ...]:
+    if not isinstance(v, list):
+        raise ctx.error(path, f"expected a list of numbers, got {_show(v)}")
+    return tuple(_number(ctx, f"{path}[{i}]", x) for i, x in enumerate(v))
+
+
+def _choice(ctx: _Ctx, path: str, v: Any, choices: Any) -> str:
+    choices = tuple(choices)
+    listed = ", ".join(json.dumps(c) for c in choices)
+    if not isinstance(v, str):
+        raise ctx.error(path, f"expected one of {listed}, got {_show(v)}")
+    if v not in choices:
+        raise ctx.error(path, f"expected one of {listed}, got {_show(v)}{_suggest(v, choices)}")
+    return v
+
+
+class _Section:
+    """One TOML table being read: its key path; unknown keys are rejected on construction."""
+
+    def __init__(self, ctx: _Ctx, data: Any, path: str, allowed: Any, *, where: str = "") -> None:
+        if not isinstance(data, dict):
+            raise ctx.error(path, f"expected a table, got {_show(data)}")
+        allowed = tuple(allowed)
+        for key in data:
+            if key not in allowed:
+                raise ctx.error(self._join(path, key), _unknown(key, allowed, where))
+        self.ctx, self.data, self.path = ctx, data, path
+
+    @staticmethod
+    def _join(path: str, key: str) -> str:
+        return f"{path}.{key}" if path else key
+
+    def key(self, key: str) -> str:
+        return self._join(self.path, key)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.data
+
+    def _get(self, key: str, default: Any) -> tuple[Any, bool]:
+        if key in self.data:
+            return self.data[key], True
+        if default is _REQUIRED:
+            raise self.ctx.error(self.key(key), "missing required key")
+        return default, False
+
+    def number(self, key: str, default: Any = _REQUIRED) -> Any:
+        v, given = self._get(key, default)
+        return _number(self.ctx, self.key(key), v) if given else v
+
+    def integer(self, key: str, default: Any = _REQUIRED) -> Any:
+        v, given = self._get(key, default)
+        if given and (not isinstance(v, int) or isinstance(v, bool)):
+            raise self.ctx.error(self.key(key), f"expected an integer, got {_show(v)}")
+        return v
+
+    def boolean(self, key: str, default: Any = _REQUIRED) -> Any:
+        v, given = self._get(key, default)
+        if given and not isinstance(v, bool):
+            raise self.ctx.error(self.key(key), f"expected true or false, got {_show(v)}")
+        return v
+
+    def string(self, key: str, default: Any = _REQUIRED, choices: Any = None) -> Any:
+        v, given = self._get(key, default)
+        if not given:
+            return v
+        if choices is not None:
+            return _choice(self.ctx, self.key(key), v, choices)
+        if not isinstance(v, str):
+            raise self.ctx.error(self.key(key), f"expected a string, got {_show(v)}")
+        return v
+
+    def vector(self, key: str, default: Any = _REQUIRED, **kw: Any) -> Any:
+        v, given = self._get(key, default)
+        return _vector(self.ctx, self.key(key), v, **kw) if given else v
+
+    def strings(self, key: str, default: Any, choices: Any) -> tuple[str, ...]:
+        v, given = self._get(key, default)
+        if not given:
+            return tuple(v)
+        if not isinstance(v, list):
+            raise self.ctx.error(self.key(key), f"expected a list of strings, got {_show(v)}")
+        out = tuple(_choice(self.ctx, f"{self.key(key)}[{i}]", x, choices) for i, x in enumerate(v))
+        for i, x in enumerate(out):
+            if x in out[:i]:
+                raise self.ctx.error(f"{self.key(key)}[{i}]", f"{_show(x)} is listed twice")
+        return out
+
+    def table(self, key: str) -> Any:
+        """The raw sub-table (a dict) or None; its keys are checked by the caller's _Section."""
+        v = self.data.get(key)
+        if v is not None and not isinstance(v, dict):
+            raise self.ctx.error(self.key(key), f"expected a table, got {_show(v)}")
+        return v
+
+    def tables(self, key: str, *, required: bool = False) -> list[dict[str, Any]] | None:
+        """An array of tables (``[[key]]``), or None if absent."""
+        if key not in self.data:
+            if required:
+                raise self.ctx.error(self.key(key), f"missing required key (at least one [[{self.key(key)}]] table)")
+            return None
+        v = self.data[key]
+        if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
+            raise self.ctx.error(self.key(key), f"expected an array of tables ([[{self.key(key)}]]), got {_show(v)}")
+        return v
+
+
+def _locate(message: str, keys: Mapping[str, str], default: str, *, search: bool) -> str:
+    """The config path of the key a constructor's ``ValueError`` message is about.
+
+    The message names its field first (``"K[3] must be positive"``, ``"Quintic: tf ..."``,
+    ``"friction.v_s = ..."``); failing that (with ``search``), the key named earliest in it.
+    """
+    body = re.sub(r"^[A-Za-z]\w*: ", "", message)
+    m = re.match(r"(?:\w+\.)?(\w+)", body)
+    if m and m.group(1) in keys:
+        return keys[m.group(1)]
+    if search:
+        hits = [(mm.start(), path) for name, path in keys.items()
+                if (mm := re.search(rf"\b{re.escape(name)}\b", body))]
+        if hits:
+            return min(hits)[1]
+    return default
+
+
+@contextmanager
+def _building(ctx: _Ctx, default_path: str, keys: Mapping[str, str] | None = None, *,
+              search: bool = True) -> Iterator[None]:
+    """Re-raise a constructor's ``ValueError`` as a :class:`ConfigError` at the key it names."""
+    try:
+        yield
+    except ConfigError:
+        raise
+    except ValueError as exc:
+        path = _locate(str(exc), keys or {}, default_path, search=search)
+        raise ctx.error(path, str(exc)) from None
+
+
+# ============================================================================ overrides
+_SEGMENT = re.compile(r"([A-Za-z_][\w-]*)((?:\[(?:\d+|\*)\])*)")
+
+
+def _parse_path(path: str) -> list[str | int]:
+    if not isinstance(path, str) or not path:
+        raise ConfigError(f"override {path!r}: expected a dotted key path such as 'simulation.dt'")
+    parts: list[str | int] = []
+    for segment in path.split("."):
+        m = _SEGMENT.fullmatch(segment.strip())
+        if not m:
+            raise ConfigError(
+                f"override {path!r}: invalid path segment {segment!r} (use e.g. 'plant.model', "
+                "'controllers[1].Q', 'controllers[*].gravity')"
+            )
+        parts.append(m.group(1))
+        for idx in re.findall(r"\[(\d+|\*)\]", m.group(2)):
+            parts.append("*" if idx == "*" else int(idx))
+    return parts
+
+
+def _is_key(part: str | int) -> bool:
+    """A table key (as opposed to an array index or ``*``)."""
+    return isinstance(part, str) and part != "*"
+
+
+def _set_path(node: Any, parts: list[str | int], value: Any, path: str, done: str) -> None:
+    head, rest = parts[0], parts[1:]
+    if _is_key(head):
+        here = f"{done}.{head}" if done else str(head)
+        if not isinstance(node, dict):
+            raise ConfigError(f"override {path!r}: {done} is not a table")
+        if not rest:
+            node[head] = copy.deepcopy(value)
+            return
+        if head not in node:
+            if not _is_key(rest[0]):
+                raise ConfigError(f"override {path!r}: {here} does not exist")
+            node[head] = {}
+        _set_path(node[head], rest, value, path, here)
+        return
+    if not isinstance(node, list):
+        raise ConfigError(f"override {path!r}: {done} is not an array")
+    if head == "*":
+        indices = range(len(node))
+        if not node:
+            raise ConfigError(f"override {path!r}: {done} is empty")
+    else:
+        if head >= len(node):
+            n = len(node)
+            size = "is empty" if n == 0 else f"has {n} entr{'y' if n == 1 else 'ies'} (indices 0..{n - 1})"
+            raise ConfigError(f"override {path!r}: {done} {size}")
+        indices = range(head, head + 1)
+    for i in indices:
+        if not rest:
+            node[i] = copy.deepcopy(value)
+        else:
+            _set_path(node[i], rest, value, path, f"{done}[{i}]")
+
+
+def apply_overrides(raw: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of the raw config with dotted paths set, e.g. ``{"plant.model": "rigid-body",
+    "controllers[1].Q": [30, 30, 30, 10], "controllers[*].gravity": True}``.
+
+    Missing tables on the way are created (``"perturbations.friction.viscous"``); array entries
+    must exist. The result is validated when it is built, like a file. Raises
+    :class:`ConfigError` naming an invalid path.
+    """
+    if not isinstance(raw, dict):
+        raise ConfigError(f"apply_overrides needs the raw config dict, got {type(raw).__name__}")
+    out = copy.deepcopy(raw)
+    for path, value in overrides.items():
+        _set_path(out, _parse_path(path), value, path, "")
+    return out
+
+
+# ============================================================================ robot
+_ROBOT_PRESETS = {"thesis": Robot.thesis, "default": Robot}
+_ROBOT_SCALARS = ("a1", "a2", "m1", "m2", "m3", "m4", "I1", "I2", "I3", "I4", "r1", "r2", "g")
+_ROBOT_KEYS = ("preset", *_ROBOT_SCALARS, "q_min", "q_max", "name", "payload", "payload_inertia")
+
+
+@dataclass
+class _RobotSpec:
+    """The typed content of a ``[robot]``-like table, and the config path of each key."""
+
+    preset: str | None
+    fields: dict[str, Any]
+    payload: dict[str, Any]
+    paths: dict[str, str]
+
+
+def _read_robot(ctx: _Ctx, data: Any, path: str) -> _RobotSpec:
+    sec = _Section(ctx, data, path, _ROBOT_KEYS)
+    fields: dict[str, Any] = {}
+    for f in _ROBOT_SCALARS:
+        if f in sec:
+            fields[f] = sec.number(f)
+    for f in ("q_min", "q_max"):
+        if f in sec:
+            fields[f] = sec.vector(f, broadcast=False)
+    if "name" in sec:
+        fields["name"] = sec.string("name")
+    payload = {}
+    for f in ("payload", "payload_inertia"):
+        if f in sec:
+            value = sec.number(f)
+            if value < 0:
+                raise ctx.error(sec.key(f), f"{f} must be non-negative, got {_show(value)}")
+            payload[f] = value
+    preset = sec.string("preset", None, _ROBOT_PRESETS)
+    return _RobotSpec(preset, fields, payload, {k: sec.key(k) for k in sec.data})
+
+
+def _make_robot(ctx: _Ctx, spec: _RobotSpec, path: str) -> Robot:
+    base = _ROBOT_PRESETS[spec.preset or "thesis"]()
+    kwargs = base.to_dict()
+    for r, a in (("r1", "a1"), ("r2", "a2")):
+        if r not in spec.fields and kwargs[r] == kwargs[a] / 2.0:
+            kwargs[r] = None  # the preset's mid-link default follows an overridden link length
+    kwargs.update(spec.fields)
+    with _building(ctx, path, spec.paths):
+        robot = Robot(**kwargs)
+        if spec.payload:
+            robot = robot.with_payload(spec.payload.get("payload", 0.0), spec.payload.get("payload_inertia", 0.0))
+    return robot
+
+
+def _model_robot(ctx: _Ctx, plant_spec: _RobotSpec, plant_robot: Robot, csec: _Section) -> Robot:
+    """The robot of a controller's model: ``model_robot`` over the plant's, then ``model_error``."""
+    robot = plant_robot
+    data = csec.table("model_robot")
+    if data is not None:
+        own = _read_robot(ctx, data, csec.key("model_robot"))
+        if own.preset is None:  # keys not given are the plant's [robot] keys
+            inherited = dict.fromkeys(plant_spec.paths, csec.key("model_robot"))
+            own = _RobotSpec(plant_spec.preset, {**plant_spec.fields, **own.fields},
+                             {**plant_spec.payload, **own.payload}, {**inherited, **own.paths})
+        robot = _make_robot(ctx, own, csec.key("model_robot"))
+    data = csec.table("model_error")
+    if data is not None:
+        sec = _Section(ctx, data, csec.key("model_error"), _ROBOT_SCALARS)
+        changes = {f: getattr(robot, f) * (1.0 + sec.number(f)) for f in _ROBOT_SCALARS if f in sec}
+        with _building(ctx, sec.path, {f: sec.key(f) for f in changes}):
+            robot = robot.replace(**changes)
+    return robot
+
+
+# ============================================================================ controllers
+_CONTROLLER_TYPES: dict[str, type[CompiledController]] = {
+    "SMC": SMC, "SMC-exp": ExponentialSMC, "FSMC": FuzzySMC, "BL-SMC": BoundaryLayerSMC,
+    "STA-SMC": SuperTwistingSMC, "CT": ComputedTorque, "PID": PID,
+}
+_CONTROLLER_PRESETS = {"SMC": ("thesis",), "SMC-exp": ("thesis",), "FSMC": ("thesis", "appendix")}
+_FSMC_VARIANTS = {"thesis": "ch5", "appendix": "appendix"}
+_NOT_GAINS = ("model", "scheduler", "gravity", "coriolis", "surface", "name", "shape")
+_MODEL_CHOICES = ("same", "thesis", "rigid-body")
+_FUZZY_KEYS = ("N", "s_max", "K1", "K2", "defuzzifier")
+_SCALAR_GAINS = ("alpha",)
+
+
+def _gains(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls) if f.init and f.name not in _NOT_GAINS)
+
+
+def _options(kind: str) -> tuple[str, ...]:
+    """Keys of a controller table of type ``kind`` that are not gains."""
+    names = {f.name for f in dataclasses.fields(_CONTROLLER_TYPES[kind])}
+    opts = ["type", "name", "model", "gravity", "model_robot", "model_error"]
+    opts += [o for o in ("coriolis", "surface", "shape") if o in names]
+    opts += ["preset"] * (kind in _CONTROLLER_PRESETS) + ["fuzzy"] * (kind == "FSMC")
+    return tuple(opts)
+
+
+def _all_gains(kind: str) -> tuple[str, ...]:
+    return _gains(_CONTROLLER_TYPES[kind]) + ("omega",) * (kind == "CT")
+
+
+_KNOWN_CONTROLLER_KEYS = {k for kind in _CONTROLLER_TYPES for k in (*_options(kind), *_all_gains(kind))}
+
+
+def _build_controller(ctx: _Ctx, data: Any, path: str, plant: DynamicsModel, plant_spec: _RobotSpec
+                      ) -> CompiledController:
+    if not isinstance(data, dict):
+        raise ctx.error(path, f"expected a table, got {_show(data)}")
+    if "type" not in data:
+        types = ", ".join(map(json.dumps, _CONTROLLER_TYPES))
+        raise ctx.error(f"{path}.type", f"missing required key (one of {types})")
+    kind = _choice(ctx, f"{path}.type", data["type"], _CONTROLLER_TYPES)
+    cls = _CONTROLLER_TYPES[kind]
+    gains, options = _all_gains(kind), _options(kind)
+    for key in data:
+        if key in gains or key in options:
+            continue
+        if key == "preset":
+            raise ctx.error(f"{path}.{key}", f"{kind} has no preset (only {', '.join(_CONTROLLER_PRESETS)} have one)")
+        if key == "fuzzy":
+            raise ctx.error(f"{path}.{key}", f"{kind} has no fuzzy gain schedule (only FSMC has one)")
+        if key in _KNOWN_CONTROLLER_KEYS:
+            what = "gain" if any(key in _all_gains(k) for k in _CONTROLLER_TYPES) else "option"
+            raise ctx.error(f"{path}.{key}", f"{kind} has no {what} {key!r} (its gains: {', '.join(gains)})")
+        raise ctx.error(f"{path}.{key}", _unknown(key, (*options, *gains)))
+    sec = _Section(ctx, data, path, (*options, *gains))
+
+    # The controller's own model.
+    model_kind = sec.string("model", "same", _MODEL_CHOICES)
+    robot = _model_robot(ctx, plant_spec, plant.robot, sec)
+    model = dynamics_model(plant.name if model_kind == "same" else model_kind, robot)
+
+    preset = sec.string("preset", None, _CONTROLLER_PRESETS.get(kind, ()))
+    gravity = sec.boolean("gravity", preset is None)
+    values: dict[str, Any] = {}
+    for g in gains:
+        if g in sec:
+            values[g] = sec.number(g) if g in _SCALAR_GAINS else sec.vector(g)
+    if "omega" in values and ("Kp" in values or "Kd" in values):
+        raise ctx.error(sec.key("omega"), "give either omega or Kp and Kd, not both")
+    opts: dict[str, Any] = {}
+    if "coriolis" in sec:
+        opts["coriolis"] = sec.boolean("coriolis")
+    for o in ("surface", "name"):
+        if o in sec:
+            opts[o] = sec.string(o)
+    if "shape" in sec:
+        opts["shape"] = sec.string("shape", choices=("sat", "tanh"))
+    if "name" in opts and not opts["name"].strip():
+        raise ctx.error(sec.key("name"), "must not be empty")
+    scheduler = None
+    if kind == "FSMC":
+        scheduler = _build_scheduler(ctx, sec)
+
+    keys = {k: sec.key(k) for k in (*values, *opts)}
+    with _building(ctx, path, keys):
+        if preset is not None:
+            if kind == "FSMC":
+                ctrl = FuzzySMC.thesis(model, gravity=gravity, variant=_FSMC_VARIANTS[preset], scheduler=scheduler)
+            else:
+                ctrl = cls.thesis(model, gravity=gravity)  # type: ignore[attr-defined]
+            changes = {**values, **opts}
+            return ctrl.replace(**changes) if changes else ctrl
+        if "omega" in values:
+            return ComputedTorque.critically_damped(model, values.pop("omega"), gravity=gravity, **opts)
+        extra = {"scheduler": scheduler or FuzzyGainScheduler.thesis()} if kind == "FSMC" else {}
+        return cls(model=model, gravity=gravity, **extra, **values, **opts)  # type: ignore[call-arg]
+
+
+def _build_scheduler(ctx: _Ctx, csec: _Section) -> FuzzyGainScheduler | None:
+    data = csec.table("fuzzy")
+    if data is None:
+        return None
+    sec = _Section(ctx, data, csec.key("fuzzy"), _FUZZY_KEYS)
+    kwargs: dict[str, Any] = {k: sec.vector(k) for k in ("N", "s_max", "K1", "K2") if k in sec}
+    if "defuzzifier" in sec:
+        kwargs["defuzzifier"] = sec.string("defuzzifier", choices=DEFUZZIFIERS)
+    with _building(ctx, sec.path, {k: sec.key(k) for k in kwargs}):
+        return FuzzyGainScheduler.thesis(**kwargs)
+
+
+# ============================================================================ reference
+_PROFILES = {"quintic": Quintic, "sinusoid": Sinusoid, "linear-ramp": LinearRamp, "smooth-ramp": SmoothRamp,
+             "via-points": ViaPoints, "constant": Constant}
+_SEQUENCE_ARGS = ("times", "positions", "velocities")
+_REFERENCE_KEYS = {
+    "thesis": ("type",),
+    "joint": ("type", "joints"),
+    "cartesian-line": ("type", "start", "end", "t0", "tf", "elbow"),
+    "cartesian-circle": ("type", "center", "radius", "z", "yaw", "period", "t0", "turns", "elbow",
+                         "start_angle", "blend"),
+}
+_ELBOWS = ("right", "left")
+
+
+def _build_profile(ctx: _Ctx, data: Any, path: str):
+    if not isinstance(data, dict):
+        raise ctx.error(path, f"expected a table, got {_show(data)}")
+    if "profile" not in data:
+        raise ctx.error(f"{path}.profile", f"missing required key (one of {', '.join(map(json.dumps, _PROFILES))})")
+    kind = _choice(ctx, f"{path}.profile", data["profile"], _PROFILES)
+    cls = _PROFILES[kind]
+    args = [f for f in dataclasses.fields(cls) if f.init]
+    sec = _Section(ctx, data, path, ("profile", *(f.name for f in args)), where=f" for profile {json.dumps(kind)}")
+    kwargs: dict[str, Any] = {}
+    for f in args:
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if f.name not in sec:
+            if required:
+                names = ", ".join(a.name for a in args)
+                raise ctx.error(sec.key(f.name), f"missing required key (profile {json.dumps(kind)} takes {names})")
+            continue
+        v = sec.data[f.name]
+        if f.name == "velocities" and v == "auto":
+            kwargs[f.name] = v
+        elif f.name in _SEQUENCE_ARGS:
+            kwargs[f.name] = _numbers(ctx, sec.key(f.name), v)
+        else:
+            kwargs[f.name] = sec.number(f.name)
+    with _building(ctx, path, {k: sec.key(k) for k in kwargs}):
+        return cls(**kwargs)
+
+
+def _build_reference(ctx: _Ctx, data: Any, robot: Robot) -> Trajectory:
+    if data is None:
+        return thesis_reference()
+    if not isinstance(data, dict):
+        raise ctx.error("reference", f"expected a table, got {_show(data)}")
+    kind = _choice(ctx, "reference.type", data.get("type", "thesis"), _REFERENCE_KEYS)
+    sec = _Section(ctx, data, "reference", _REFERENCE_KEYS[kind], where=f" for reference type {json.dumps(kind)}")
+    if kind == "thesis":
+        return thesis_reference()
+    if kind == "joint":
+        joints = sec.tables("joints", required=True)
+        if len(joints) != 4:
+            raise ctx.error("reference.joints", f"expected 4 [[reference.joints]] tables (q1, q2, d3, q4), "
+                                                f"got {len(joints)}")
+        profiles = [_build_profile(ctx, j, f"reference.joints[{i}]") for i, j in enumerate(joints)]
+        return JointSpaceTrajectory(profiles)
+    keys = {k: sec.key(k) for k in sec.data}
+    if kind == "cartesian-line":
+        kwargs = {"start": sec.vector("start", broadcast=False), "end": sec.vector("end", broadcast=False),
+                  "t0": sec.number("t0", 0.0), "tf": sec.number("tf"), "elbow": sec.string("elbow", "right", _ELBOWS)}
+        with _building(ctx, "reference", keys, search=False):
+            return CartesianLine(robot, **kwargs)
+    kwargs = {"center_xy": sec.vector("center", size=2, broadcast=False), "radius": sec.number("radius"),
+              "z": sec.number("z"), "yaw": sec.number("yaw", 0.0), "period": sec.number("period"),
+              "t0": sec.number("t0", 0.0), "turns": sec.number("turns", 1.0),
+              "elbow": sec.string("elbow", "right", _ELBOWS), "start_angle": sec.number("start_angle", 0.0),
+              "blend": sec.number("blend", None)}
+    keys["center_xy"] = "reference.center"
+    with _building(ctx, "reference", keys, search=False):
+        return CartesianCircle(robot, **kwargs)
+
+
+def _check_reference_limits(ctx: _Ctx, robot: Robot, t: np.ndarray, q: np.ndarray) -> None:
+    lo, hi = robot.limits
+    bad = (q < lo - 1e-9) | (q > hi + 1e-9)
+    if np.any(bad):
+        row, j = map(int, np.argwhere(bad)[0])
+        u = JOINT_UNITS[j]
+        raise ctx.error("reference", f"{JOINT_NAMES[j]} = {q[row, j]:.6g} {u} at t = {t[row]:.6g} s is outside its "
+                                     f"joint limits [{lo[j]:.6g}, {hi[j]:.6g}] {u} (robot.q_min, robot.q_max)")
+
+
+# ============================================================================ other sections
+_SIM_DEFAULTS = {k: p.default for k, p in inspect.signature(simulate).parameters.items()
+                 if k in ("dt", "integrator", "limit_margin", "u_bound")}
+_SIM_DEFAULTS["t_final"] = inspect.signature(thesis_scenario).parameters["t_final"].default
+_SIM_KEYS = ("t_final", "dt", "control_dt", "integrator", "limit_margin", "u_bound")
+_START_MODES = ("on-reference", "offset", "explicit")
+_PERTURBATION_PARTS = {  # table -> (class, {key: "vec" | "vec-inf" | "num" | "str" | "int"})
+    "friction": (Friction, {"viscous": "vec", "coulomb": "vec", "v_s": "num"}),
+    "disturbance": (Disturbance, {"kind": "str", "amplitude": "vec", "t0": "num", "frequency": "num", "phase": "num"}),
+    "sensor": (SensorNoise, {"q_std": "vec", "qd_std": "vec", "q_step": "vec", "qd_step": "vec"}),
+    "actuator": (Actuator, {"tau_max": "vec-inf", "rate_max": "vec-inf", "delay": "int"}),
+}
+_SAVE_FORMATS = ("npz", "parquet")
+_FIGURE_FORMATS = ("png", "svg", "pdf")
+_PLOTS = (*PLOT_KINDS, "compare")
+
+
+def _read_simulation(ctx: _Ctx, data: Any) -> dict[str, Any]:
+    sec = _Section(ctx, {} if data is None else data, "simulation", _SIM_KEYS)
+    sim = {k: sec.number(k, _SIM_DEFAULTS[k]) for k in ("t_final", "dt", "limit_margin", "u_bound")}
+    sim["control_dt"] = sec.number("control_dt", sim["dt"])
+    sim["integrator"] = sec.string("integrator", _SIM_DEFAULTS["integrator"], INTEGRATORS)
+    return {k: sim[k] for k in _SIM_KEYS}
+
+
+def _read_initial(ctx: _Ctx, data: Any, robot: Robot, q_ref0: np.ndarray, qd_ref0: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    sec = _Section(ctx, {} if data is None else data, "initial", ("start", "q0", "qd0"))
+    start = sec.string("start", "on-reference", _START_MODES)
+    if start != "explicit":
+        for k in ("q0", "qd0"):
+            if k in sec:
+                raise ctx.error(sec.key(k), f'only used with start = "explicit" (start is {json.dumps(start)})')
+    if start == "on-reference":
+        q0, qd0 = q_ref0.copy(), qd_ref0.copy()
+    elif start == "offset":  # thesis_scenario("offset"): the errors THESIS_OFFSET, at rest
+        q0, qd0 = q_ref0 + np.asarray(THESIS_OFFSET), np.zeros(4)
+    else:
+        q0 = np.array(sec.vector("q0", broadcast=False), dtype=float)
+        qd0 = np.array(sec.vector("qd0", (0.0,) * 4), dtype=float)
+    with _building(ctx, sec.key("q0") if start == "explicit" else "initial"):
+        check_joint_limits(robot, q0, what=f'initial configuration q0 (start = "{start}")')
+    for a in (q0, qd0):
+        a.setflags(write=False)
+    return q0, qd0
+
+
+def _read_perturbations(ctx: _Ctx, data: Any) -> Perturbations | None:
+    if data is None:
+        return None
+    sec = _Section(ctx, data, "perturbations", ("seed", *_PERTURBATION_PARTS))
+    parts: dict[str, Any] = {}
+    for name, (cls, spec) in _PERTURBATION_PARTS.items():
+        table = sec.table(name)
+        if table is None:
+            continue
+        psec = _Section(ctx, table, sec.key(name), spec)
+        kwargs: dict[str, Any] = {}
+        for key, kind in spec.items():
+            if key not in psec:
+                continue
+            if kind in ("vec", "vec-inf"):
+                kwargs[key] = psec.vector(key, inf_string=kind == "vec-inf")
+            elif kind == "num":
+                kwargs[key] = psec.number(key)
+            elif kind == "int":
+                kwargs[key] = psec.integer(key)
+            else:
+                kwargs[key] = psec.string(key)
+        with _building(ctx, psec.path, {k: psec.key(k) for k in kwargs}):
+            parts[name] = cls(**kwargs)
+    seed = sec.integer("seed", 0)
+    with _building(ctx, sec.key("seed"), {}):
+        return Perturbations(seed=seed, **parts)
+
+
+def _read_metrics(ctx: _Ctx, data: Any) -> dict[str, Any]:
+    sec = _Section(ctx, {} if data is None else data, "metrics", ("t_ss", "band", "hf_cutoff"))
+    t_ss = sec.number("t_ss", None)
+    band = sec.data.get("band", DEFAULT_BAND)
+    if "band" in sec:  # one number, or 4
+        band = sec.number("band") if _is_number(band) else sec.vector("band")
+    hf = sec.number("hf_cutoff", DEFAULT_HF_CUTOFF)
+    if t_ss is not None:
+        with _building(ctx, sec.key("t_ss")):
+            check_nonnegative("t_ss", t_ss)
+    with _building(ctx, sec.key("band")):
+        check_vector("band", band, positive=True)
+    with _building(ctx, sec.key("hf_cutoff")):
+        check_positive("hf_cutoff", hf)
+    return {"t_ss": t_ss, "band": band, "hf_cutoff": hf}
+
+
+def _read_output(ctx: _Ctx, data: Any) -> dict[str, Any]:
+    sec = _Section(ctx, {} if data is None else data, "output", ("dir", "format", "save", "plots"))
+    directory = sec.string("dir", "scara-results")
+    if not directory.strip():
+        raise ctx.error(sec.key("dir"), "must not be empty")
+    save = sec.strings("save", ("npz",), _SAVE_FORMATS)
+    if "parquet" in save and importlib.util.find_spec("pyarrow") is None:
+        raise ctx.error(sec.key("save"), "saving Parquet needs pyarrow: pip install 'scara-control[io]'")
+    return {"dir": Path(directory), "format": sec.string("format", "png", _FIGURE_FORMATS), "save": save,
+            "plots": sec.strings("plots", ("overview",), _PLOTS)}
+
+
+_TOP_KEYS = ("name", "robot", "plant", "controllers", "reference", "initial", "simulation", "perturbations",
+             "metrics", "output")
+
+
+def file_stem(name: str) -> str:
+    """``name`` made safe as a file name stem (``"FSMC (A4 gains)"`` -> ``"FSMC_A4_gains"``)."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "run"
+
+
+# ============================================================================ the experiment
+@dataclass(frozen=True, eq=False)
+class Experiment:
+    """A validated experiment: everything :func:`scara_control.simulate` needs, per controller.
+
+    Attributes
+    ----------
+    name, source : str
+        Label of the outputs; the file it came from (or ``"<string>"``, ``"preset:<name>"``).
+    raw : dict
+        The parsed TOML after overrides (plain data, for reports and :meth:`with_overrides`).
+    robot : Robot
+        The plant's robot (payload included).
+    plant : DynamicsModel
+    controllers : tuple of CompiledController
+        Built with their own models, run in order; names are unique.
+    reference : Trajectory
+    q0, qd0 : ndarray, shape (4,)
+        Initial state (read-only).
+    simulation : dict
+        Keyword arguments of :func:`scara_control.simulate`: ``t_final, dt, control_dt,
+        integrator, limit_margin, u_bound``.
+    perturbations : Perturbations or None
+    metrics : dict
+        Keyword arguments of :func:`scara_control.compute_metrics`: ``t_ss, band, hf_cutoff``.
+    output : dict
+        ``dir`` (Path, relative to the current directory), ``format``, ``save``, ``plots``.
+    """
+
+    name: str
+    source: str
+    raw: dict[str, Any]
+    robot: Robot
+    plant: DynamicsModel
+    controllers: tuple[CompiledController, ...]
+    reference: Trajectory
+    q0: np.ndarray
+    qd0: np.ndarray
+    simulation: dict[str, Any]
+    perturbations: Perturbations | None
+    metrics: dict[str, Any]
+    output: dict[str, Any]
+
+    @property
+    def controller_names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.controllers)
+
+    def _index(self, controller: int | str) -> int:
+        if isinstance(controller, str):
+            if controller not in self.controller_names:
+                raise ValueError(f"no controller named {controller!r}; the experiment has "
+                                 f"{', '.join(self.controller_names)}")
+            return self.controller_names.index(controller)
+        if isinstance(controller, bool) or not isinstance(controller, int | np.integer) \
+                or not 0 <= controller < len(self.controllers):
+            raise ValueError(f"controller_index must be 0..{len(self.controllers) - 1}, got {controller!r}")
+        return int(controller)
+
+    def run(self, controller_index: int | str = 0) -> Result:
+        """Simulate controller ``controller_index`` (an index, or a controller name)."""
+        ctrl = self.controllers[self._index(controller_index)]
+        return simulate(self.plant, ctrl, self.reference, q0=self.q0, qd0=self.qd0,
+                        perturbations=self.perturbations, label=ctrl.name, **self.simulation)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Experiment:
+        """The experiment rebuilt from :attr:`raw` with overrides (see :func:`apply_overrides`)."""
+        return build_experiment(apply_overrides(self.raw, overrides), source=self.source, default_name=self.name)
+
+    def describe(self) -> dict[str, Any]:
+        """Plain, JSON-safe data for reports (non-finite numbers as the strings "inf", "nan")."""
+        ref = self.raw.get("reference") or {}
+        controllers = []
+        for c in self.controllers:
+            d = c.describe()
+            model = getattr(c, "model", None)
+            if model is not None:
+                d["model_robot"] = model.robot.to_dict()
+            controllers.append(d)
+        out = {
+            "name": self.name,
+            "source": self.source,
+            "robot": self.robot.to_dict(),
+            "plant": self.plant.name,
+            "controllers": controllers,
+            "reference": {"type": ref.get("type", "thesis"), **{k: v for k, v in ref.items() if k != "type"},
+                          "class": type(self.reference).__name__, "duration": self.reference.duration},
+            "initial": {"start": (self.raw.get("initial") or {}).get("start", "on-reference"),
+                        "q0": self.q0.tolist(), "qd0": self.qd0.tolist()},
+            "simulation": dict(self.simulation),
+            "perturbations": None if self.perturbations is None else self.perturbations.describe(),
+            "metrics": dict(self.metrics),
+            "output": {**self.output, "dir": str(self.output["dir"])},
+            "config": self.raw,
+        }
+        return _plain(out)
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _plain(v.tolist())
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    if v is None or isinstance(v, bool | int | float | str):
+        return v
+    return str(v)
+
+
+def build_experiment(raw: Mapping[str, Any], *, source: str = "<dict>", default_name: str = "experiment"
+                     ) -> Experiment:
+    """Validate a parsed config (a dict, as from ``tomllib``) and build the :class:`Experiment`.
+
+    ``source`` prefixes every error message; ``default_name`` is used when ``name`` is absent.
+    """
+    ctx = _Ctx(source)
+    raw = copy.deepcopy(dict(raw))
+    top = _Section(ctx, raw, "", _TOP_KEYS)
+    name = top.string("name", default_name)
+    if not name.strip():
+        raise ctx.error("name", "must not be empty")
+
+    robot_spec = _read_robot(ctx, top.table("robot") or {}, "robot")
+    robot = _make_robot(ctx, robot_spec, "robot")
+    psec = _Section(ctx, top.table("plant") or {}, "plant", ("model",))
+    plant = dynamics_model(psec.string("model", "thesis", ("thesis", "rigid-body")), robot)
+
+    simulation = _read_simulation(ctx, top.table("simulation"))
+    reference = _build_reference(ctx, top.data.get("reference"), robot)
+    sim_keys = {k: f"simulation.{k}" for k in _SIM_KEYS}
+    with _building(ctx, "simulation", sim_keys):
+        pr = prepare(plant, reference, simulation["t_final"], dt=simulation["dt"],
+                     control_dt=simulation["control_dt"], integrator=simulation["integrator"], t0=0.0,
+                     limit_margin=simulation["limit_margin"], u_bound=simulation["u_bound"])
+    _check_reference_limits(ctx, robot, pr.t_grid, pr.ref_q)
+    q0, qd0 = _read_initial(ctx, top.table("initial"), robot, pr.ref_q[0], pr.ref_qd[0])
+
+    tables = top.tables("controllers", required=True)
+    if not tables:
+        raise ctx.error("controllers", "expected at least one [[controllers]] table, got none")
+    controllers = tuple(_build_controller(ctx, c, f"controllers[{i}]", plant, robot_spec)
+                        for i, c in enumerate(tables))
+    seen: dict[str, int] = {}
+    for i, c in enumerate(controllers):
+        stem = file_stem(c.name)
+        if stem in seen:
+            j = seen[stem]
+            raise ctx.error(f"controllers[{i}].name", f"controllers[{j}] and controllers[{i}] are both named "
+                                                       f"{c.name!r} (or the same as a file name); give each a name")
+        seen[stem] = i
+
+    perturbations = _read_perturbations(ctx, top.table("perturbations"))
+    if perturbations is not None and simulation["integrator"] != "adaptive":
+        x0 = np.concatenate([q0, qd0])
+        with _building(ctx, "perturbations.friction.v_s"):
+            check_friction_stiffness(plant, perturbations.pack(), x0, simulation["dt"])
+    return Experiment(
+        name=name, source=source, raw=raw, robot=robot, plant=plant, controllers=controllers,
+        reference=reference, q0=q0, qd0=qd0, simulation=simulation, perturbations=perturbations,
+        metrics=_read_metrics(ctx, top.table("metrics")), output=_read_output(ctx, top.table("output")),
+    )
+
+
+# ============================================================================ loading
+def _parse(text: str, source: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise _Ctx(source).error("", f"invalid TOML: {exc}") from None
+
+
+def load_config_text(text: str, source: str = "<string>", *, overrides: Mapping[str, Any] | None = None,
+                     default_name: str = "experiment") -> Experiment:
+    """Build an :class:`Experiment` from TOML text (``source`` names it in error messages)."""
+    raw = _parse(text, source)
+    if overrides:
+        raw = apply_overrides(raw, overrides)
+    return build_experiment(raw, source=source, default_name=default_name)
+
+
+def load_config(path: str | Path, *, overrides: Mapping[str, Any] | None = None) -> Experiment:
+    """Read and build the experiment in the TOML file ``path`` (default name: the file's stem)."""
+    p = Path(path)
+    source = str(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{source}: is a directory, not a config file") from None
+    except OSError as exc:
+        raise ConfigError(f"{source}: cannot read the file ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{source}: not a UTF-8 text file (byte {exc.start})") from None
+    return load_config_text(text, source, overrides=overrides, default_name=p.stem)
+
+
+def _preset_files() -> dict[str, Any]:
+    folder = importlib.resources.files("scara_control.experiments").joinpath("presets")
+    return {f.name[:-5]: f for f in folder.iterdir() if f.name.endswith(".toml")}
+
+
+PRESETS: tuple[str, ...] = tuple(sorted(_preset_files()))
+"""Names of the package presets (``src/scara_control/experiments/presets/*.toml``)."""
+
+
+def load_preset(name: str, *, overrides: Mapping[str, Any] | None = None) -> Experiment:
+    """One of the package presets (:data:`PRESETS`), e.g. ``load_preset("thesis-offset")``."""
+    files = _preset_files()
+    if name not in files:
+        raise ConfigError(f"unknown preset {name!r}{_suggest(name, files)}; available: {', '.join(sorted(files))}")
+    return load_config_text(files[name].read_text(encoding="utf-8"), f"preset:{name}", overrides=overrides,
+                            default_name=name)
+
+
+# ============================================================================ the example
+EXAMPLE_CONFIG = '''\
+# A scara-control experiment: the thesis's fuzzy sliding-mode controller (FSMC, ch. 4-5) on the
+# thesis robot. Run it with   scara simulate THIS_FILE
+# and change any value on the command line, e.g.
+#   scara simulate THIS_FILE --set simulation.t_final=0.5 --set plant.model=rigid-body
+# Every key is optional unless marked REQUIRED; an unknown key is an error. SI units throughout;
+# joint vectors are [q1, q2, d3, q4] (rad, rad, m, rad) or one number for all four joints.
+
+name = "thesis-fsmc"                  # label of the outputs (default: the file name without .toml)
+
+[robot]                               # the plant's ("true") robot
+preset = "thesis"                     # "thesis": Table 4.1, g = 10 m/s^2 | "default": Robot(), g = 9.81 m/s^2
+# Any parameter overrides the preset, e.g.:
+# a1 = 0.5                            # link lengths, m
+# a2 = 0.4
+# m1 = 15.0                           # link masses, kg (m3 the quill, m4 the wrist and tool)
+# m2 = 12.0
+# I1 = 0.31305                        # z-inertia of each link about its own centre of mass, kg m^2
+# r1 = 0.25                           # joint 1 to the centre of mass of link 1, m (default: a1 / 2)
+# g = 10.0                            # gravitational acceleration, m/s^2
+# q_min = [-2.5, -2.5, 0.0, -3.14159] # joint limits, rad, rad, m (d3 positive down), rad
+# q_max = [2.5, 2.5, 0.4, 3.14159]
+# name = "thesis"
+payload = 0.0                         # payload on the tool axis, kg (added to m4)
+payload_inertia = 0.0                 # its inertia about the tool axis, kg m^2 (added to I4)
+
+[plant]
+model = "thesis"                      # "thesis": the thesis's appendix-A1 equations | "rigid-body": Euler-Lagrange
+
+[[controllers]]                       # one table per controller, run in order (at least one REQUIRED)
+type = "FSMC"                         # REQUIRED: "SMC" | "SMC-exp" | "FSMC" | "BL-SMC" | "STA-SMC" | "CT" | "PID"
+name = "FSMC"                         # label of its outputs (default: the class's name)
+preset = "thesis"                     # start from the ch. 5 gains ("appendix": the A4 code's); omit for class defaults
+model = "same"                        # the controller's own model: "same" (kind of [plant]) | "thesis" | "rigid-body"
+gravity = false                       # compensate the model's gravity (the thesis's code drops it; default
+                                      # false with a preset, else true)
+coriolis = true                       # compensate the model's Coriolis and centrifugal torques
+surface = "PID"                       # sliding surface: "PID" (eq. 4.2) | "PD"
+# Gains (any gain given overrides the preset; these are the preset's own values):
+lam = [30.0, 30.0, 35.0, 35.0]        # surface slope lambda, 1/s
+Q = [35.0, 30.0, 33.0, 10.0]          # switching gain, rad/s^2 (m/s^2 for d3)
+alpha = 0.8                           # exponential smoothing exp(-alpha/|s|) of the switching term, rad/s
+# Gains of the other types: K [1/s] (SMC, SMC-exp, BL-SMC, STA-SMC), phi [rad/s] and shape = "sat" | "tanh"
+# (BL-SMC), k1, k2 (STA-SMC), Kp [1/s^2] and Kd [1/s] or omega [rad/s] (CT), Kp, Ki, Kd [N m/rad...] (PID).
+
+[controllers.fuzzy]                   # the FSMC's gain schedule k_fuz(|s|) (thesis eqs. 4.8-4.12)
+N = [120.0, 120.0, 80.0, 65.0]        # normalisation k_fuz = N k_f, 1/s
+s_max = [1.0, 1.0, 0.5, 1.0]          # |s| where the "very large" input set peaks, rad/s (m/s for d3)
+# K1 = [2.4, 2.4, 1.6, 1.3]           # lower clamp of k_fuz, 1/s (default 0.02 N)
+# K2 = [120.0, 120.0, 80.0, 65.0]     # upper clamp of k_fuz, 1/s (default N)
+defuzzifier = "weighted-average"      # "weighted-average" (eq. 4.10) | "centroid" (Mamdani, eq. 3.32)
+
+[controllers.model_robot]             # the controller model's robot: keys as in [robot], each defaulting to
+                                      # the plant's ([robot]) value; with a preset key, only this table counts
+# payload = 0.0                       # e.g. a controller that does not know the plant's payload
+
+[controllers.model_error]             # relative errors of the model's parameters, applied after model_robot
+m2 = 0.0                              # e.g. 0.2: the model's m2 is 20 % above; keys a1 a2 m1..m4 I1..I4 r1 r2 g
+
+[reference]
+type = "thesis"                       # "thesis": quintic 0 -> 1 rad over 0..1.5 s on q1, q2, q4; d3 = 0.05 + 0.05 t m
+# | "joint": four [[reference.joints]] tables, one per joint, each with a profile:
+#     profile = "quintic"             # p0, pf (rad or m), t0, tf (s): rest to rest
+#             | "sinusoid"            # amplitude (rad or m), frequency_hz (Hz), phase (rad), offset
+#             | "linear-ramp"         # p0, rate (per s), t0, t1 (s; default inf)
+#             | "smooth-ramp"         # p0, pf, t0, tf, blend (s)
+#             | "via-points"          # times (s), positions (lists)
+#             | "constant"            # p
+# | "cartesian-line": start = [x, y, z, yaw], end = [...] (m, m, m (z = -d3), rad), t0, tf (s), elbow
+# | "cartesian-circle": center = [x, y] (m), radius (m), z (m), yaw (rad), period (s per turn), t0 (s),
+#                       turns, elbow = "right" | "left"
+# A reference that leaves the workspace or the joint limits is an error.
+
+[initial]
+start = "on-reference"                # "on-reference" (q0, qd0 from the reference at t = 0) | "offset": errors
+                                      # (0.05 rad, -0.05 rad, 0.01 m, 0.05 rad) at rest | "explicit": q0 below
+# q0 = [0.0, 0.0, 0.05, 0.0]          # start = "explicit" only (REQUIRED then): rad, rad, m, rad
+# qd0 = [0.0, 0.0, 0.0, 0.0]          # start = "explicit" only: rad/s, rad/s, m/s, rad/s (default zeros)
+
+[simulation]
+t_final = 4.0                         # end time, s
+dt = 1e-4                             # plant integration step, s
+control_dt = 1e-4                     # controller sample period, s: a multiple of dt (default dt)
+integrator = "rk4"                    # "rk4" | "euler" | "adaptive" (scipy DOP853 per control period; slow)
+limit_margin = 0.25                   # stop ("diverged") when a joint leaves its range widened by this fraction
+u_bound = 1e6                         # stop ("diverged") when a commanded |u| exceeds this, N m (N for d3)
+
+[perturbations]                       # all neutral here; omit the section for an ideal loop
+seed = 0                              # seed of the sensor and disturbance noise
+
+[perturbations.friction]              # b qd + Fc tanh(qd / v_s), per joint
+viscous = [0.0, 0.0, 0.0, 0.0]        # b, N m s/rad (N s/m for d3)
+coulomb = [0.0, 0.0, 0.0, 0.0]        # Fc, N m (N for d3)
+v_s = 0.01                            # velocity scale of the tanh, rad/s (m/s)
+
+[perturbations.disturbance]           # torque added to the actuators
+kind = "constant"                     # "constant" | "step" (from t0) | "sine" | "noise" (band-limited, from t0)
+amplitude = [0.0, 0.0, 0.0, 0.0]      # N m (N for d3); for "noise" the standard deviation
+t0 = 0.0                              # start of "step" and "noise", s
+frequency = 1.0                       # Hz: of the sine, or the noise's low-pass cut-off
+phase = 0.0                           # of the sine, rad
+
+[perturbations.sensor]                # q_meas = quantise(q + N(0, q_std^2), q_step), same for qd
+q_std = [0.0, 0.0, 0.0, 0.0]          # rad, rad, m, rad
+qd_std = [0.0, 0.0, 0.0, 0.0]         # rad/s, rad/s, m/s, rad/s
+q_step = [0.0, 0.0, 0.0, 0.0]         # quantisation step (0: none)
+qd_step = [0.0, 0.0, 0.0, 0.0]
+
+[perturbations.actuator]
+tau_max = "inf"                       # |u| limit, N m (N for d3); "inf" = none
+rate_max = "inf"                      # |du/dt| limit, N m/s (N/s)
+delay = 0                             # samples between command and application: 0 | 1
+
+[metrics]
+# t_ss = 2.0                          # start of the steady-state window, s (default: the middle of the run)
+band = 0.01                           # band on |s| for the reaching time, rad/s (m/s for d3)
+hf_cutoff = 25.0                      # cut-off of the high-frequency torque power fraction, Hz
+
+[output]
+dir = "scara-results"                 # output folder; a relative path is relative to the current directory
+format = "png"                        # figures: "png" | "svg" | "pdf"
+save = ["npz"]                        # result files per controller: "npz" and/or "parquet"
+plots = ["overview"]                  # per controller: overview, torque, sliding, position, position_error,
+                                      # velocity, velocity_error, gain; "compare": e and u of all controllers
+'''
+"""The commented example experiment that ``scara init`` writes (loadable as is)."""
