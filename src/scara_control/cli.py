@@ -123,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     commands.add_simulate_parser(sub)
     commands.add_init_parser(sub)
+    commands.add_sweep_parser(sub)
     return parser
 
 

@@ -1,7 +1,9 @@
 """The ``scara simulate`` and ``scara init`` commands: argument parsers and their functions.
 
 ``scara simulate CONFIG [--out DIR] [--quiet] [--set KEY=VALUE ...]`` runs an experiment file
-(:mod:`.config`, :mod:`.run`); ``scara init [--out FILE] [--force]`` writes the commented example.
+(:mod:`.config`, :mod:`.run`); ``scara init [--out FILE] [--force]`` writes the commented example;
+``scara sweep CONFIG [--out DIR] [--scheduler ADDRESS | --workers N | --local] [--resume | --force]
+[--quiet] [--set KEY=VALUE ...]`` runs a Monte Carlo or grid sweep (:mod:`.sweep`).
 Each ``cmd_*`` returns the exit code; bad input raises :class:`~.config.ConfigError` (a
 ``ValueError``), which ``scara``'s main turns into one line ``scara: error: ...`` and exit code 2.
 """
@@ -13,8 +15,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_init_parser", "add_simulate_parser", "cmd_init", "cmd_simulate", "parse_overrides",
-           "DEFAULT_INIT_FILE"]
+__all__ = ["add_init_parser", "add_simulate_parser", "add_sweep_parser", "cmd_init", "cmd_simulate", "cmd_sweep",
+           "parse_overrides", "DEFAULT_INIT_FILE"]
 
 DEFAULT_INIT_FILE = "experiment.toml"
 
@@ -94,4 +96,54 @@ def add_init_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE", default=DEFAULT_INIT_FILE, help="file to write (default: %(default)s)")
     p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.set_defaults(func=cmd_init)
+    return p
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run a Monte Carlo or grid sweep; write chunks as they finish, then tables, figures and a report."""
+    from scara_control.experiments.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.config, overrides=parse_overrides(args.overrides))
+    run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, local=args.local, resume=args.resume,
+              force=args.force, quiet=args.quiet)
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``scara sweep`` on the ``add_subparsers()`` object of the ``scara`` parser."""
+    p = subparsers.add_parser(
+        "sweep", help="run a Monte Carlo or grid sweep of an experiment (on Dask)",
+        description="Run every controller of an experiment file on every parameter set of its [sweep] table "
+                    "(docs/study_payload_and_disturbance.md). Chunks are written to DIR/chunks as they finish; "
+                    "at the end runs.parquet, summary.csv, summary.md, figures/ and report.html.",
+    )
+    p.add_argument("config", metavar="CONFIG", help="sweep config (TOML): an experiment plus a [sweep] table")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output folder (default: the config's [output] dir, relative to the current directory)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a local "
+                            "cluster on this machine)")
+    where.add_argument("--local", action="store_true", help="run in this process, without Dask (small sweeps, tests)")
+    p.add_argument("--workers", metavar="N", type=_positive_int, default=None,
+                   help="worker processes of the local Dask cluster (default: one per CPU)")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="continue the sweep in DIR: keep its valid chunks, run the others")
+    again.add_argument("--force", action="store_true", help="delete the chunks already in DIR and start over")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="change a config value before validation, [sweep] included, e.g. --set sweep.samples=20, "
+                        "--set simulation.t_final=1.0 (repeatable; values are TOML, or bare strings)")
+    p.set_defaults(func=cmd_sweep)
     return p

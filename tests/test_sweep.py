@@ -1,0 +1,319 @@
+"""Sweeps: determinism, the grid and Monte Carlo layouts, resume after a kill, a killed Dask
+worker, divergent runs, config errors and the CLI's one-line errors."""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pd = pytest.importorskip("pandas")
+pytest.importorskip("pyarrow")
+
+from scara_control.cli import main  # noqa: E402
+from scara_control.experiments.config import ConfigError  # noqa: E402
+from scara_control.experiments.sweep import load_sweep, load_sweep_text, run_sweep  # noqa: E402
+
+BASE = """
+name = "tiny"
+[robot]
+preset = "thesis"
+[plant]
+model = "rigid-body"
+[[controllers]]
+type = "SMC"
+preset = "thesis"
+gravity = true
+[[controllers]]
+type = "CT"
+omega = 20.0
+[simulation]
+t_final = {t_final}
+dt = {dt}
+[perturbations]
+seed = 0
+[perturbations.sensor]
+q_std = 1e-5
+[perturbations.disturbance]
+kind = "constant"
+amplitude = 0.0
+"""
+
+MONTE_CARLO = BASE + """
+[sweep]
+mode = "monte-carlo"
+samples = {samples}
+seed = {seed}
+chunk_size = {chunk_size}
+metrics = ["max_abs_e"]
+[[sweep.parameters]]
+key = "robot.payload"
+distribution = "uniform"
+low = 0.0
+high = 2.0
+[[sweep.parameters]]
+key = "controllers[*].model_error.m2"
+distribution = "normal"
+mean = 0.0
+std = 0.1
+"""
+
+
+def _mc(samples=6, seed=1, chunk_size=4, t_final=0.05, dt=1e-4):
+    return MONTE_CARLO.format(samples=samples, seed=seed, chunk_size=chunk_size, t_final=t_final, dt=dt)
+
+
+def _write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _runs(out: Path):
+    return pd.read_parquet(out / "runs.parquet")
+
+
+# ---------------------------------------------------------------------------------------- determinism
+def test_same_seed_same_table_different_seed_differs(tmp_path):
+    cfg = _write(tmp_path, _mc())
+    a = run_sweep(load_sweep(cfg), tmp_path / "a", local=True, quiet=True)
+    b = run_sweep(load_sweep(cfg), tmp_path / "b", local=True, quiet=True)
+    pd.testing.assert_frame_equal(_runs(tmp_path / "a"), _runs(tmp_path / "b"))
+    runs = a.runs
+    assert runs["run_id"].tolist() == list(range(12)) and (runs["status"] == "ok").all()
+    assert runs["noise_seed"].nunique() == 6  # one noise seed per sample, shared by the controllers
+    for f in ("summary.csv", "summary.md", "report.html", "sweep.json", "figures/box_max_abs_e.png",
+              "figures/vs_robot.payload.png"):
+        assert (tmp_path / "a" / f).is_file(), f
+    assert b.chunks_run == 4 and b.chunks_resumed == 0
+
+    other = run_sweep(load_sweep(cfg, overrides={"sweep.seed": 2}), tmp_path / "c", local=True, quiet=True).runs
+    assert not np.allclose(other["robot.payload"], runs["robot.payload"])
+    assert not np.allclose(other["max_abs_e.q1"], runs["max_abs_e.q1"])
+
+
+def test_monte_carlo_values_in_bounds_and_independent_of_chunking():
+    text = _mc(samples=40, chunk_size=3).replace('std = 0.1', 'std = 0.1\n[[sweep.parameters]]\nkey = '
+                                                 '"perturbations.sensor.q_std"\ndistribution = "loguniform"\n'
+                                                 'low = 1e-6\nhigh = 1e-4\n[[sweep.parameters]]\nkey = '
+                                                 '"plant.model"\ndistribution = "choice"\nvalues = ["rigid-body", '
+                                                 '"thesis"]')
+    s3 = load_sweep_text(text, check_samples=False)
+    s7 = load_sweep_text(text, overrides={"sweep.chunk_size": 7}, check_samples=False)
+    bigger = load_sweep_text(text, overrides={"sweep.samples": 80}, check_samples=False)
+    values = [s3.sample_values(i) for i in range(40)]
+    assert values == [s7.sample_values(i) for i in range(40)] == [bigger.sample_values(i) for i in range(40)]
+    payload = np.array([v["robot.payload"] for v in values])
+    q_std = np.array([v["perturbations.sensor.q_std"] for v in values])
+    assert np.all((payload >= 0) & (payload < 2)) and payload.std() > 0.3
+    assert np.all((q_std >= 1e-6) & (q_std < 1e-4))
+    assert {v["plant.model"] for v in values} == {"rigid-body", "thesis"}
+    # The rows of the same runs do not depend on how they are chunked.
+    ids = range(40, 46)  # CT, samples 0..5
+    by3 = pd.concat([s3.run_chunk(ids[:3]), s3.run_chunk(ids[3:])], ignore_index=True)
+    pd.testing.assert_frame_equal(by3, s7.run_chunk(ids))
+    assert set(by3["controller"]) == {"CT"} and by3["sample"].tolist() == list(range(6))
+
+
+def test_grid_is_the_cartesian_product(tmp_path):
+    text = BASE.format(t_final=0.05, dt=1e-4) + """
+[sweep]
+mode = "grid"
+chunk_size = 4
+metrics = ["rmse"]
+[[sweep.parameters]]
+key = "robot.payload"
+values = [0.0, 1.0, 2.5]
+[[sweep.parameters]]
+key = "perturbations.disturbance.amplitude"
+values = [0.0, 2.0]
+scale = [1.0, 1.0, 5.0, 0.1]
+"""
+    sweep = load_sweep(_write(tmp_path, text))
+    assert sweep.n_samples == 6 and sweep.n_runs == 12
+    out = run_sweep(sweep, tmp_path / "out", local=True, quiet=True)
+    product = list(itertools.product([0.0, 1.0, 2.5], [0.0, 2.0]))
+    for ctrl in ("SMC", "CT"):
+        rows = out.runs[out.runs["controller"] == ctrl]
+        assert list(zip(rows["robot.payload"], rows["perturbations.disturbance.amplitude"], strict=True)) == product
+    exp = sweep.experiment_for(5)  # payload 2.5, level 2 -> amplitude 2 x scale
+    assert exp.robot.m4 == pytest.approx(3.0 + 2.5)
+    assert exp.perturbations.disturbance.amplitude == (2.0, 2.0, 10.0, 0.2)
+    assert (tmp_path / "out" / "figures" / "heatmap_rmse.png").is_file()
+
+
+# ---------------------------------------------------------------------------------------- resume
+SLOW = dict(samples=20, chunk_size=5, t_final=0.4, dt=1e-5)  # 8 chunks of ~0.2 s each
+
+
+def test_resume_after_kill_gives_the_uninterrupted_runs(tmp_path):
+    cfg = _write(tmp_path, _mc(**SLOW))
+    killed = tmp_path / "killed"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "scara_control.cli", "sweep", str(cfg), "--out", str(killed),
+                             "--local", "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while not list((killed / "chunks").glob("chunk-*.parquet")):
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no chunk written"
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    written = list((killed / "chunks").glob("chunk-*.parquet"))
+    assert 1 <= len(written) < 8 and not (killed / "runs.parquet").exists()
+
+    with pytest.raises(ConfigError, match="--resume"):  # no silent overwrite
+        run_sweep(load_sweep(cfg), killed, local=True, quiet=True)
+    assert main(["sweep", str(cfg), "--out", str(killed), "--local", "--quiet", "--resume"]) == 0
+    resumed = _runs(killed)
+    fresh = run_sweep(load_sweep(cfg), tmp_path / "fresh", local=True, quiet=True).runs
+    pd.testing.assert_frame_equal(resumed, fresh)
+    assert resumed["run_id"].tolist() == list(range(40))
+    assert not list((killed / "chunks").glob(".*.tmp"))
+
+
+def test_existing_chunks_force_and_a_different_config(tmp_path):
+    cfg = _write(tmp_path, _mc())
+    out = tmp_path / "out"
+    run_sweep(load_sweep(cfg), out, local=True, quiet=True)
+    with pytest.raises(ConfigError, match="already holds 4 chunk file.*--resume.*--force"):
+        run_sweep(load_sweep(cfg), out, local=True, quiet=True)
+    with pytest.raises(ConfigError, match=r"different sweep: sweep.parameters\[0\].high is 2.0 there and 3.0 here"):
+        run_sweep(load_sweep(cfg, overrides={"sweep.parameters[0].high": 3.0}), out, local=True, resume=True,
+                  quiet=True)
+    with pytest.raises(ConfigError, match="simulation.t_final"):
+        run_sweep(load_sweep(cfg, overrides={"simulation.t_final": 0.06}), out, local=True, resume=True, quiet=True)
+    # A corrupt chunk is run again; the others are kept.
+    (out / "chunks" / "chunk-2.parquet").write_bytes(b"not parquet")
+    again = run_sweep(load_sweep(cfg), out, local=True, resume=True, quiet=True)
+    assert (again.chunks_run, again.chunks_resumed) == (1, 3)
+    forced = run_sweep(load_sweep(cfg), out, local=True, force=True, quiet=True)
+    assert (forced.chunks_run, forced.chunks_resumed) == (4, 0)
+    pd.testing.assert_frame_equal(again.runs, forced.runs)
+
+
+# ---------------------------------------------------------------------------------------- Dask
+def test_a_killed_dask_worker_loses_no_run(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg = _write(tmp_path, _mc(**SLOW))
+    out = tmp_path / "out"
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       silence_logs=logging.CRITICAL)
+    client = distributed.Client(cluster)
+    pids = list(client.run(os.getpid).values())
+    client.close()
+    seen: dict[str, int] = {}
+
+    def kill_one_worker() -> None:
+        deadline = time.monotonic() + 90
+        while not list((out / "chunks").glob("chunk-*.parquet")) and time.monotonic() < deadline:
+            time.sleep(0.005)
+        seen["chunks"] = len(list((out / "chunks").glob("chunk-*.parquet")))
+        os.kill(pids[0], signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_one_worker)
+    try:
+        killer.start()
+        result = run_sweep(load_sweep(cfg), out, scheduler=cluster.scheduler_address, quiet=True)
+        killer.join()
+        with distributed.Client(cluster) as client:  # the nanny replaced the killed worker process
+            assert pids[0] not in client.run(os.getpid).values()
+    finally:
+        cluster.close()
+    assert 1 <= seen["chunks"] < 8  # the worker died in the middle of the sweep
+    runs = result.runs
+    assert runs["run_id"].tolist() == list(range(40)) and (runs["status"] == "ok").all()
+    fresh = run_sweep(load_sweep(cfg), tmp_path / "fresh", local=True, quiet=True).runs
+    pd.testing.assert_frame_equal(runs, fresh)
+
+
+# ---------------------------------------------------------------------------------------- failures
+def test_diverged_runs_are_counted_and_explained(tmp_path):
+    text = BASE.format(t_final=0.1, dt=1e-4) + """
+[sweep]
+mode = "grid"
+metrics = ["max_abs_e", "peak_abs_u"]
+[[sweep.parameters]]
+key = "perturbations.disturbance.amplitude"
+values = [0.0, 20000.0]
+[[sweep.parameters]]
+key = "robot.payload"
+values = [0.0, 1.0]
+"""
+    out = run_sweep(load_sweep(_write(tmp_path, text)), tmp_path / "out", local=True, quiet=True)
+    runs = out.runs
+    bad = runs["perturbations.disturbance.amplitude"] > 0
+    assert (runs.loc[bad, "status"] == "diverged").all() and (runs.loc[~bad, "status"] == "ok").all()
+    assert (runs.loc[bad, "reason"] == "a joint went past its limit by more than the margin").all()
+    assert ((runs.loc[bad, "fail_time"] > 0) & (runs.loc[bad, "fail_time"] < 0.1)).all()
+    assert runs.loc[~bad, "fail_time"].isna().all() and (runs.loc[~bad, "reason"] == "").all()
+    assert out.failure_rate == {"SMC": 0.5, "CT": 0.5}
+    s = out.summary
+    assert (s["failure_rate"] == 0.5).all() and (s["n"] == 2).all()  # statistics over the completed runs only
+    assert "past its limit" in s["failure_reasons"].iloc[0]
+    md = (tmp_path / "out" / "summary.md").read_text()
+    assert "| SMC | 4 | 2 | 50.0% | a joint went past its limit by more than the margin (2) |" in md
+
+
+# ---------------------------------------------------------------------------------------- config errors
+@pytest.mark.parametrize("change, match", [
+    (("mode = \"monte-carlo\"", "mode = \"monte-carlo\"\nsampels = 3"),
+     r"sweep.sampels: unknown key \(did you mean 'samples'\?\)"),
+    (('distribution = "uniform"', 'distribution = "gaussian"'), r"sweep.parameters\[0\].distribution: expected one of"),
+    (("high = 2.0", "high = 0.0"), r"sweep.parameters\[0\].high: must be greater than low = 0.0, got 0.0"),
+    (('"robot.payload"', '"robot.paylod"'),
+     r"sweep.parameters\[0\].key: \"robot.paylod\" does not apply: robot.paylod: unknown key "
+     r"\(did you mean 'payload'\?\)"),
+    (('"robot.payload"', '"controllers[2].Q"'), r"sweep.parameters\[0\].key: \"controllers\[2\].Q\".*has 2 entries"),
+    (("std = 0.1", "std = 0.1\nlow = 1.0"), r"sweep.parameters\[1\].low: unknown key for distribution \"normal\""),
+    (('metrics = ["max_abs_e"]', 'metrics = ["hf_power_fraction"]'), r"sweep.metrics\[0\].*whole torque series"),
+    (('key = "controllers[*].model_error.m2"', 'key = "robot.payload"'), r"sweep.parameters\[1\].key.*already swept"),
+    (("mode = \"monte-carlo\"", "mode = \"grid\""), r"sweep.samples: only for mode = \"monte-carlo\""),
+    (("seed = 1", "seed = -1"), r"sweep.seed: must be an integer in \[0, 2\*\*63\)"),
+    (("chunk_size = 4", "chunk_size = 0"), r"sweep.chunk_size: must be at least 1"),
+])
+def test_config_errors_name_the_key(change, match):
+    old, new = change
+    text = _mc()
+    assert old in text
+    with pytest.raises(ConfigError, match=match):
+        load_sweep_text(text.replace(old, new, 1), "s.toml")
+
+
+def test_a_value_that_fails_for_one_sample_names_the_sample():
+    text = _mc(samples=30).replace('low = 0.0\nhigh = 2.0', 'low = -1.0\nhigh = 2.0')
+    with pytest.raises(ConfigError, match=r"s.toml: sweep.parameters\[0\].low: -1.0 does not apply: robot.payload: "
+                                          r"payload must be non-negative"):
+        load_sweep_text(text, "s.toml")
+    text = _mc(samples=200).replace("std = 0.1", "std = 0.6")  # a model error below -100 % somewhere
+    with pytest.raises(ConfigError, match=r"s.toml: sweep sample \d+ \(robot.payload = .*, "
+                                          r"controllers\[\*\].model_error.m2 = -1\.\d+\): controllers\[0\]"):
+        load_sweep_text(text, "s.toml")
+    with pytest.raises(ConfigError, match=r"missing required table \[sweep\]"):
+        load_sweep_text(BASE.format(t_final=0.05, dt=1e-4), "s.toml")
+
+
+def test_cli_bad_config_is_one_line_and_exit_2(tmp_path, capsys):
+    bad = _write(tmp_path, _mc().replace("samples = 6", "samples = 0"))
+    assert main(["sweep", str(bad), "--local"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("scara: error: ") and "sweep.samples: must be at least 1" in err
+    good = _write(tmp_path, _mc(), "good.toml")
+    assert main(["sweep", str(good), "--workers", "2", "--local"]) == 2
+    assert "--workers" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", str(good), "--local", "--scheduler", "tcp://127.0.0.1:1"])
+    assert exc.value.code == 2
