@@ -107,19 +107,33 @@ def reaching_decades(rate, s0: float = 1.5, levels: tuple[float, ...] = DECADE_L
     return np.diff(first)
 
 
+def _interpreted(kernel):
+    """The Python source of a compiled kernel (a few hundred scalar calls are cheaper interpreted
+    than compiling a batch wrapper that ``scara reproduce`` needs nowhere else)."""
+    return getattr(kernel, "py_func", kernel)
+
+
 def law_decades(controller) -> np.ndarray:
     """:func:`reaching_decades` per joint for the reaching law of an SMC or FSMC (its own gains),
     i.e. the closed loop on the nominal model in continuous time - the setting of Theorem 1."""
+    from scara_control.control import fuzzy
+
     out = []
     for j in range(4):
         if hasattr(controller, "scheduler"):
+            pk = controller.scheduler.packed()
+            if pk.mode == fuzzy.CENTROID:
+                kf = _interpreted(fuzzy.fuzzy_gain_centroid)
+                args = (pk.centers[j], pk.sigmas[j], pk.out_grid, pk.out_mf_by_rule)
+            else:
+                kf = _interpreted(fuzzy.fuzzy_gain_wavg)
+                args = (pk.centers[j], pk.sigmas[j], pk.peaks_by_rule)
+            clamp = _interpreted(fuzzy.clamp_gain)
             Q, alpha = controller.Q[j], controller.alpha
 
-            def rate(x, Q=Q, alpha=alpha, j=j):
+            def rate(x, Q=Q, alpha=alpha, j=j, kf=kf, args=args, clamp=clamp, pk=pk):
                 a = abs(x)
-                v = np.zeros(4)
-                v[j] = a
-                k = controller.scheduler.gain(v)[j]
+                k = clamp(pk.N[j] * kf(a, *args), pk.K1[j], pk.K2[j])
                 return (Q * math.exp(-alpha / a) if a > 0 else 0.0) * math.copysign(1.0, x) + k * x
         else:
             Q, K = controller.Q[j], controller.K[j]

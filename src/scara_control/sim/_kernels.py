@@ -93,14 +93,13 @@ def rhs(kind, p, pert, t, q, qd, u, dnoise, qdd):
 
     ``M qdd = u + d(t) - (b qd + Fc tanh(qd / v_s)) - C qd - G``.
     """
-    d0 = d1 = d2 = d3 = 0.0
-    if pert[PT_DIST_KIND] != DIST_NONE:
-        d0 = disturbance(pert, t, dnoise, 0)
-        d1 = disturbance(pert, t, dnoise, 1)
-        d2 = disturbance(pert, t, dnoise, 2)
-        d3 = disturbance(pert, t, dnoise, 3)
-    x0, x1, x2, x3 = dyn.accel(kind, p, q, qd, u[0] + d0 - friction(pert, qd, 0), u[1] + d1 - friction(pert, qd, 1),
-                               u[2] + d2 - friction(pert, qd, 2), u[3] + d3 - friction(pert, qd, 3))
+    disturbed = pert[PT_DIST_KIND] != DIST_NONE
+    for j in range(4):  # the generalized force, in qdd until the solve (one call site each: compile time)
+        f = u[j] - friction(pert, qd, j)
+        if disturbed:
+            f += disturbance(pert, t, dnoise, j)
+        qdd[j] = f
+    x0, x1, x2, x3 = dyn.accel(kind, p, q, qd, qdd[0], qdd[1], qdd[2], qdd[3])
     qdd[0] = x0
     qdd[1] = x1
     qdd[2] = x2
