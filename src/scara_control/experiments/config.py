@@ -76,6 +76,7 @@ __all__ = [
     "ConfigError",
     "Experiment",
     "EXAMPLE_CONFIG",
+    "plain_data",
     "PRESETS",
     "apply_overrides",
     "build_experiment",
@@ -855,16 +856,17 @@ class Experiment:
             "output": {**self.output, "dir": str(self.output["dir"])},
             "config": self.raw,
         }
-        return _plain(out)
+        return plain_data(out)
 
 
-def _plain(v: Any) -> Any:
+def plain_data(v: Any) -> Any:
+    """Plain JSON data (tuples as lists, arrays as lists, non-finite floats as strings), comparable by value."""
     if isinstance(v, dict):
-        return {str(k): _plain(x) for k, x in v.items()}
+        return {str(k): plain_data(x) for k, x in v.items()}
     if isinstance(v, list | tuple):
-        return [_plain(x) for x in v]
+        return [plain_data(x) for x in v]
     if isinstance(v, np.ndarray):
-        return _plain(v.tolist())
+        return plain_data(v.tolist())
     if isinstance(v, np.generic):
         v = v.item()
     if isinstance(v, float) and not math.isfinite(v):

@@ -50,6 +50,7 @@ from scara_control.experiments.config import (
     _show,
     apply_overrides,
     build_experiment,
+    plain_data,
 )
 from scara_control.sim import _metrics as MK
 
@@ -500,14 +501,14 @@ class Sweep:
     # ------------------------------------------------------------------ manifest
     def manifest(self) -> dict[str, Any]:
         """What ``OUT/sweep.json`` records; :func:`run_sweep` compares it before resuming."""
-        config = _canonical(self.config)
+        config = plain_data(self.config)
         return {
             "format": MANIFEST_FORMAT,
             "name": self.name,
             "source": self.source,
             "config_sha256": hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest(),
             "config_text_sha256": hashlib.sha256(self.text.encode()).hexdigest(),
-            "overrides": _canonical(self.overrides),
+            "overrides": plain_data(self.overrides),
             "mode": self.spec.mode,
             "seed": self.spec.seed,
             "n_samples": self.n_samples,
@@ -515,7 +516,7 @@ class Sweep:
             "n_runs": self.n_runs,
             "n_chunks": len(self.chunks()),
             "chunk_size": self.spec.chunk_size,
-            "parameters": [_canonical(p.describe()) for p in self.spec.parameters],
+            "parameters": [plain_data(p.describe()) for p in self.spec.parameters],
             "columns": self.columns(),
             "config": config,
         }
@@ -544,25 +545,8 @@ def _batch_signature(exp: Experiment, ctrl: Any) -> str:
     law = [np.asarray(getattr(pk, f)).tolist() for f in ("codes", "fz_centers", "fz_sigmas", "fz_peaks", "fz_grid",
                                                          "fz_outmf")]
     lo, hi = exp.plant.robot.limits
-    return json.dumps(_canonical([exp.simulation, exp.raw.get("reference"), exp.metrics, exp.plant.name,
+    return json.dumps(plain_data([exp.simulation, exp.raw.get("reference"), exp.metrics, exp.plant.name,
                                   np.asarray(lo).tolist(), np.asarray(hi).tolist(), law]), sort_keys=True)
-
-
-def _canonical(v: Any) -> Any:
-    """Plain JSON data (tuples as lists, non-finite floats as strings) that compares by value."""
-    if isinstance(v, Mapping):
-        return {str(k): _canonical(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_canonical(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _canonical(v.tolist())
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    if v is None or isinstance(v, bool | int | float | str):
-        return v
-    return str(v)
 
 
 # ============================================================================ loading
@@ -640,7 +624,7 @@ def _check_samples(ctx: _Ctx, sweep: Sweep, base: dict[str, Any]) -> None:
     seen: set[str] = set()
     for s in range(sweep.n_samples):
         values = sweep.sample_values(s)
-        token = json.dumps(_canonical(values), sort_keys=True)
+        token = json.dumps(plain_data(values), sort_keys=True)
         if token in seen:
             continue
         seen.add(token)

@@ -90,21 +90,11 @@ class DynamicsModel:
 
     def inverse(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Inverse dynamics ``tau = M(q) qdd + C(q, qd) qd + G(q)``."""
-        Q, QD, single = self._pair(q, qd)
-        QDD, _ = as_joint_array("qdd", qdd)
-        QDD = self._match("qdd", QDD, Q.shape[0])
-        out = np.empty_like(Q)
-        K.inverse_batch(self.kind, self._p, Q, QD, QDD, out)
-        return out[0] if single else out
+        return self._state_and(K.inverse_batch, q, qd, "qdd", qdd)
 
     def forward(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Forward dynamics ``qdd = M(q)^-1 (tau - C(q, qd) qd - G(q))``."""
-        Q, QD, single = self._pair(q, qd)
-        TAU, _ = as_joint_array("tau", tau)
-        TAU = self._match("tau", TAU, Q.shape[0])
-        out = np.empty_like(Q)
-        K.forward_batch(self.kind, self._p, Q, QD, TAU, out)
-        return out[0] if single else out
+        return self._state_and(K.forward_batch, q, qd, "tau", tau)
 
     def kinetic_energy(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """``1/2 qd^T M(q) qd`` in J, shape () or (n,)."""
@@ -118,6 +108,15 @@ class DynamicsModel:
         raise NotImplementedError
 
     # ------------------------------------------------------------------ helpers
+    def _state_and(self, kernel, q: np.ndarray, qd: np.ndarray, name: str, third: np.ndarray) -> np.ndarray:
+        """Run a batched kernel on (q, qd, third), broadcasting single rows; match the input shape."""
+        Q, QD, single = self._pair(q, qd)
+        X, _ = as_joint_array(name, third)
+        X = self._match(name, X, Q.shape[0])
+        out = np.empty_like(Q)
+        kernel(self.kind, self._p, Q, QD, X, out)
+        return out[0] if single else out
+
     @staticmethod
     def _match(name: str, arr: np.ndarray, n: int) -> np.ndarray:
         if arr.shape[0] == n:
