@@ -33,6 +33,7 @@ from scara_control.control.reaching import (
     SuperTwisting,
 )
 from scara_control.control.surfaces import SlidingSurface
+from scara_control.model import _kernels as dyn_kernels
 from scara_control.model.dynamics import DynamicsModel, ThesisDynamics
 from scara_control.model.params import Robot
 
@@ -135,7 +136,7 @@ class CompiledController(Controller):
             codes[CK.C_MODEL] = model.kind
             mp = np.ascontiguousarray(model.params, dtype=np.float64)
         else:
-            mp = np.zeros(13)
+            mp = np.zeros(dyn_kernels.N_EXT)
         scheduler = getattr(self, "scheduler", None)
         if scheduler is not None:
             pk = scheduler.packed()

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from scara_control._jit import njit
 from scara_control.model import _rigid_body_generated as rb
 
@@ -21,41 +23,69 @@ RIGID_BODY = 0
 THESIS = 1
 
 
-@njit
-def thesis_quill_gravity(p):
-    """The thesis's gravity force on the quill, printed ``5 (m3 + 2 m4)``: ``g (m3/2 + m4)``."""
-    return p[12] * (0.5 * p[4] + p[5])
+N_BASE = 13
+"""Length of the base parameter vector (``Robot.as_array()``)."""
+N_EXT = N_BASE + 13
+"""Length of the extended vector the kernels read: base parameters, then derived coefficients."""
+_TH = N_BASE  # start of the thesis model's derived coefficients
+
+
+def thesis_derived_coefficients(p) -> list[float]:
+    """The parameter-only products of the thesis's appendix-A1 equations, computed once per model
+    (the published terms regrouped by the trigonometric factor they multiply)."""
+    a1, a2, m1, m2, m3, m4 = p[0], p[1], p[2], p[3], p[4], p[5]
+    I2, I3, I4, g = p[7], p[8], p[9], p[12]
+    a12 = a1 * a2
+    return [
+        # m11 = k0 + k1 (c1 c12 + s1 s12): 0.25 m1 a1^2 + m2 a1^2 + m2 a1^2 (twice, as printed) + ...
+        0.25 * m1 * a1**2 + m2 * a1**2 + m2 * a1**2 + 0.25 * m2 * a2**2 + I2 + m3 * a1**2 + I3
+        + m4 * (a1**2 + a2**2) + I4,
+        m2 * a12 + 2.0 * m3 * a12 + 2.0 * m4 * a12,
+        # m12 = k2 + k3 (c1 c12 + s1 s12) + k4 (c1 c12 - s1 s12)
+        0.25 * m2 * a2**2 + I2 + m3 * a2**2 + I3 + m4 * a2**2 + I4,
+        0.5 * m2 * a12,
+        m3 * a12 + m4 * a12,
+        # m22, m33, I4
+        0.25 * m2 * a2**2 + I2 + m3 * a2**2 + m4 * a2**2 + I4,
+        0.25 * m3 + m4,
+        I4,
+        # b112, b122 (times s1 c12 - c1 s12); b211 = k10 s1 c12 + k11 (s1 c12 - c1 s12)
+        m2 * a12 + 2.0 * m3 * a12 + 2.0 * m4 * a12,
+        0.5 * m2 * a12 - m3 * a12 - m4 * a12,
+        -2.0 * m3 * a12 - 2.0 * m4 * a12,
+        -m2 * a12,
+        # gravity on the quill, printed 5 (m3 + 2 m4): g (m3/2 + m4), equal at g = 10
+        g * (0.5 * m3 + m4),
+    ]
 
 
 @njit
 def thesis_structured_terms(p, q, qd):
-    """Thesis appendix A1, as published (unbalanced parenthesis in m11 fixed per Appendix B):
-    the structured tuple of M and ``N = C qd + G``. Uses neither I1, r1 nor r2.
-
-    Gravity: :func:`thesis_quill_gravity`.
+    """Thesis appendix A1, as published (unbalanced parenthesis in m11 fixed per Appendix B): the
+    structured tuple of M and ``N = C qd + G``. Uses neither I1, r1 nor r2. ``p`` is extended:
+    the parameter products are :func:`thesis_derived_coefficients`, at ``p[13:]``.
     """
-    a1, a2, m1, m2, m3, m4 = p[0], p[1], p[2], p[3], p[4], p[5]
-    I2, I3, I4 = p[7], p[8], p[9]
     c1, s1 = math.cos(q[0]), math.sin(q[0])
     c12, s12 = math.cos(q[0] + q[1]), math.sin(q[0] + q[1])
     cp = c1 * c12 + s1 * s12  # = cos(q2)
     cm = c1 * c12 - s1 * s12  # = cos(2 q1 + q2), as printed in m12
     sm = s1 * c12 - c1 * s12  # = -sin(q2)
-    m11 = (0.25 * m1 * a1**2 + m2 * a1**2 + m2 * a1 * a2 * (c1 * c12) + m2 * a1**2
-           + m2 * a1 * a2 * s1 * s12 + 0.25 * m2 * a2**2 + I2 + m3 * a1**2
-           + 2.0 * m3 * a1 * a2 * cp + I3
-           + m4 * (a1**2 + a2**2 + 2.0 * a1 * a2 * cp) + I4)
-    m12 = (0.25 * m2 * a2**2 + 0.5 * m2 * a1 * a2 * cp + I2
-           + m3 * (a2**2 + a1 * a2 * cm) + I3 + m4 * (a2**2 + a1 * a2 * cm) + I4)
-    m22 = 0.25 * m2 * a2**2 + I2 + m3 * a2**2 + m4 * a2**2 + I4
-    m33 = 0.25 * m3 + m4
-    b112 = m2 * a1 * a2 * sm + 2.0 * m3 * a1 * a2 * sm + 2.0 * m4 * a1 * a2 * sm
-    b122 = 0.5 * m2 * a1 * a2 * sm - m3 * a1 * a2 * sm - m4 * a1 * a2 * sm
-    b211 = -2.0 * m3 * a1 * a2 * s1 * c12 - 2.0 * m4 * a1 * a2 * s1 * c12 - m2 * a1 * a2 * sm
-    h0 = b112 * qd[0] * qd[1] + b122 * qd[1] ** 2
-    h1 = b211 * qd[0] ** 2
-    h2 = thesis_quill_gravity(p)
-    return (m11, m12, I4, m22, I4, m33, I4, h0, h1, h2, 0.0)
+    m11 = p[_TH] + p[_TH + 1] * cp
+    m12 = p[_TH + 2] + p[_TH + 3] * cp + p[_TH + 4] * cm
+    I4 = p[_TH + 7]
+    h0 = p[_TH + 8] * sm * qd[0] * qd[1] + p[_TH + 9] * sm * qd[1] ** 2
+    h1 = (p[_TH + 10] * s1 * c12 + p[_TH + 11] * sm) * qd[0] ** 2
+    return (m11, m12, I4, p[_TH + 5], I4, p[_TH + 6], I4, h0, h1, p[_TH + 12], 0.0)
+
+
+def extended_params(kind: int, base) -> np.ndarray:
+    """Base parameters followed by the model's derived coefficients (length N_EXT, float64)."""
+    base = np.asarray(base, dtype=np.float64)
+    derived = rb.derived_coefficients(base) if kind == RIGID_BODY else thesis_derived_coefficients(base)
+    out = np.zeros(N_EXT)
+    out[:N_BASE] = base
+    out[N_BASE:N_BASE + len(derived)] = derived
+    return out
 
 
 @njit(inline="always")
@@ -151,7 +181,7 @@ def gravity(kind, p, q, out):
         return
     out[0] = 0.0
     out[1] = 0.0
-    out[2] = thesis_quill_gravity(p)
+    out[2] = p[_TH + 12]  # g (m3/2 + m4), see thesis_derived_coefficients
     out[3] = 0.0
 
 

@@ -9,7 +9,7 @@ import math
 
 from scara_control._jit import njit
 
-__all__ = ['mass_matrix', 'coriolis', 'coriolis_matrix', 'gravity', 'structured_terms']
+__all__ = ['mass_matrix', 'coriolis', 'coriolis_matrix', 'gravity', 'derived_coefficients', 'structured_terms', 'N_DERIVED']
 
 
 @njit
@@ -83,31 +83,42 @@ def gravity(p, q, out):
     out[3] = 0
 
 
+def derived_coefficients(p):
+    """The parameter-only coefficients of :func:`structured_terms` (run once per model)."""
+    return [
+        2*p[0]*(p[11]*p[3] + p[1]*p[4] + p[1]*p[5]),
+        p[0]**2*p[3] + p[0]**2*p[4] + p[0]**2*p[5] + p[10]**2*p[2] + p[11]**2*p[3] + p[1]**2*p[4] + p[1]**2*p[5] + p[6] + p[7] + p[8] + p[9],
+        p[0]*(p[11]*p[3] + p[1]*p[4] + p[1]*p[5]),
+        p[11]**2*p[3] + p[1]**2*p[4] + p[1]**2*p[5] + p[7] + p[8] + p[9],
+        p[9],
+        p[4] + p[5],
+        -2*p[0]*(p[11]*p[3] + p[1]*p[4] + p[1]*p[5]),
+        -p[0]*(p[11]*p[3] + p[1]*p[4] + p[1]*p[5]),
+        -p[12]*(p[4] + p[5]),
+    ]
+
+
 @njit
 def structured_terms(p, q, qd):
-    """Non-zero entries of M (m00 m01 m03 m11 m13 m22 m33) and h = C qd + G (h0..h3), a tuple."""
-    x0 = p[0]**2
-    x1 = p[11]*p[3]
-    x2 = p[0]*math.cos(q[1])
-    x3 = x1*x2
-    x4 = p[1]*p[4]
-    x5 = x2*x4
-    x6 = p[1]*p[5]
-    x7 = x2*x6
-    x8 = p[1]**2
-    x9 = p[11]**2*p[3] + p[4]*x8 + p[5]*x8 + p[7] + p[8] + p[9]
-    x10 = p[4] + p[5]
-    x11 = p[0]*(x1 + x4 + x6)*math.sin(q[1])
+    """Non-zero entries of M (m00 m01 m03 m11 m13 m22 m33) and h = C qd + G (h0..h3), a tuple.
+
+    ``p`` is the extended parameter vector: ``p[13 + k]`` are the derived coefficients.
+    """
+    c2 = math.cos(q[1])
+    s2 = math.sin(q[1])
     return (
-        p[10]**2*p[2] + p[3]*x0 + p[4]*x0 + p[5]*x0 + p[6] + 2*x3 + 2*x5 + 2*x7 + x9,
-        x3 + x5 + x7 + x9,
-        p[9],
-        x9,
-        p[9],
-        x10,
-        p[9],
-        -qd[1]*x11*(2*qd[0] + qd[1]),
-        qd[0]**2*x11,
-        -p[12]*x10,
+        p[13]*c2 + p[14],
+        p[15]*c2 + p[16],
+        p[17],
+        p[16],
+        p[17],
+        p[18],
+        p[17],
+        p[19]*s2*qd[0]*qd[1] + p[20]*s2*qd[1]*qd[1],
+        p[15]*s2*qd[0]*qd[0],
+        p[21],
         0.0,
     )
+
+
+N_DERIVED = 9

@@ -143,6 +143,70 @@ def _emit(name: str, doc: str, args: str, outputs: list[tuple[str, object]], sym
     return lines
 
 
+N_BASE = len(_PARAM_NAMES)
+"""Derived coefficients start at this index of the extended parameter vector."""
+
+
+def _emit_structured(outputs: list, syms: dict) -> list[str]:
+    """``derived_coefficients(p)`` (plain Python, run once per model) and ``structured_terms``.
+
+    Every output is a polynomial in (cos q2, sin q2, qd) whose coefficients depend on the
+    parameters only; the coefficients are computed once, stored after the base parameters
+    (``p[N_BASE + k]``), and the hot path evaluates only the polynomials.
+    """
+    import sympy as sp
+    from sympy.printing.pycode import PythonCodePrinter
+
+    printer = PythonCodePrinter({"fully_qualified_modules": True, "standard": "python3"})
+    c2, s2 = sp.symbols("c2 s2")
+    q, qd = syms["q"], syms["qd"]
+    basis = [c2, s2, *qd]
+    psub = {syms["p"][n]: sp.Symbol(f"p[{i}]") for i, n in enumerate(_PARAM_NAMES)}
+    coeffs: list = []
+
+    def index(expr) -> int:
+        for k, c in enumerate(coeffs):
+            if sp.simplify(c - expr) == 0:
+                return k
+        coeffs.append(expr)
+        return len(coeffs) - 1
+
+    polys = []
+    for e in outputs:
+        e = sp.expand(sp.expand_trig(e).subs({sp.cos(q[1]): c2, sp.sin(q[1]): s2}))
+        if e.free_symbols & (set(q) | set(syms["qdd"])):
+            raise RuntimeError(f"output depends on more than cos q2, sin q2 and qd: {e}")
+        terms = []
+        for monom, coeff in sp.Poly(e, *basis).terms():
+            if coeff == 0:
+                continue
+            factors = []
+            for sym, power in zip(["c2", "s2", "qd[0]", "qd[1]", "qd[2]", "qd[3]"], monom, strict=True):
+                factors += [sym] * power
+            terms.append((index(sp.factor(coeff)), factors))
+        polys.append(terms)
+    lines = [
+        "def derived_coefficients(p):",
+        '    """The parameter-only coefficients of :func:`structured_terms` (run once per model)."""',
+        "    return [",
+    ]
+    for c in coeffs:
+        lines.append(f"        {printer.doprint(c.xreplace(psub))},")
+    lines += ["    ]", "", "", "@njit", "def structured_terms(p, q, qd):",
+              '    """Non-zero entries of M (m00 m01 m03 m11 m13 m22 m33) and h = C qd + G (h0..h3), a tuple.',
+              "",
+              f"    ``p`` is the extended parameter vector: ``p[{N_BASE} + k]`` are the derived coefficients.",
+              '    """',
+              "    c2 = math.cos(q[1])",
+              "    s2 = math.sin(q[1])",
+              "    return ("]
+    for terms in polys:
+        text = " + ".join("*".join([f"p[{N_BASE + k}]", *f]) for k, f in terms) if terms else "0.0"
+        lines.append(f"        {text},")
+    lines += ["    )", "", "", f"N_DERIVED = {len(coeffs)}"]
+    return lines
+
+
 def generate_source() -> str:
     """Return the text of ``_rigid_body_generated.py`` (deterministic for a given sympy)."""
     import sympy as sp
@@ -162,7 +226,8 @@ def generate_source() -> str:
         "",
         "from scara_control._jit import njit",
         "",
-        "__all__ = ['mass_matrix', 'coriolis', 'coriolis_matrix', 'gravity', 'structured_terms']",
+        "__all__ = ['mass_matrix', 'coriolis', 'coriolis_matrix', 'gravity', 'derived_coefficients', "
+        "'structured_terms', 'N_DERIVED']",
         "",
     ]
     body: list[str] = []
@@ -201,14 +266,7 @@ def generate_source() -> str:
     if any(sp.simplify(M[i, j]) != 0 for i, j in zero):
         raise RuntimeError("M has non-zero entries outside the SCARA structure; update STRUCTURED")
     body += ["", ""]
-    body += _emit(
-        "structured_terms",
-        "Non-zero entries of M (m00 m01 m03 m11 m13 m22 m33) and h = C qd + G (h0..h3), a tuple.",
-        "p, q, qd",
-        [(f"M{i}{j}", M[i, j]) for i, j in STRUCTURED] + [(f"h{i}", cvec[i] + G[i]) for i in range(4)],
-        syms,
-        returns=True,
-    )
+    body += _emit_structured([M[i, j] for i, j in STRUCTURED] + [cvec[i] + G[i] for i in range(4)], syms)
     return "\n".join(head + ["", *body, ""])
 
 

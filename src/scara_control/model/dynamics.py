@@ -39,9 +39,10 @@ class DynamicsModel:
         if not isinstance(robot, Robot):
             raise ValueError(f"robot must be a scara_control.Robot, got {type(robot).__name__}")
         self._robot = robot
-        # A private writable copy: every kernel entry point sees the same array type (numba
-        # compiles read-only arrays as a distinct type, i.e. a second time).
-        self._p = robot.as_array().copy()
+        # The base parameters and this model's parameter-only coefficients, computed once (the
+        # kernels' hot path evaluates only the state-dependent part). Writable: numba compiles
+        # read-only arrays as a distinct type, i.e. a second time.
+        self._p = K.extended_params(self.kind, robot.as_array())
 
     @property
     def robot(self) -> Robot:
@@ -50,7 +51,8 @@ class DynamicsModel:
 
     @property
     def params(self) -> np.ndarray:
-        """Packed parameter vector passed to the compiled kernels (do not modify it)."""
+        """Extended parameter vector passed to the compiled kernels: ``Robot.as_array()`` followed
+        by derived coefficients (do not modify it)."""
         return self._p
 
     def with_robot(self, robot: Robot) -> DynamicsModel:
