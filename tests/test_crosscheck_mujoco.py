@@ -18,29 +18,18 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
+from conftest import CROSSCHECK_ROBOTS as ROBOTS  # noqa: E402
+from conftest import rel_error  # noqa: E402
 from scara_control.model import export  # noqa: E402
 from scara_control.model.dynamics import RigidBodyDynamics  # noqa: E402
 from scara_control.model.params import Robot  # noqa: E402
 
 N_STATES = 250
 RTOL = 1e-9
-TINY = 1e-300
 DT = 1e-4
 T_END = 1.0
 STATE_TOL = 1e-6
 
-ROBOTS = {
-    "thesis": Robot.thesis(),
-    "asymmetric": Robot(
-        a1=0.62, a2=0.37, m1=9.3, m2=5.1, m3=1.7, m4=2.45,
-        I1=0.41, I2=0.137, I3=0.0123, I4=0.0311, r1=0.19, r2=0.29, g=9.81,
-        q_min=(-2.9, -2.2, 0.02, -3.0), q_max=(2.6, 2.4, 0.35, 2.8), name="asymmetric",
-    ),
-}
-
-
-def _rel(diff: np.ndarray, ref: np.ndarray) -> float:
-    return float(np.linalg.norm(diff) / max(np.linalg.norm(ref), TINY))
 
 
 def _full_mass_matrix(m: object, d: object) -> np.ndarray:
@@ -93,8 +82,8 @@ def test_mass_matrix_and_bias(case: dict) -> None:
         d.qpos[:] = Q[k]
         d.qvel[:] = QD[k]
         mujoco.mj_forward(m, d)
-        err_M = max(err_M, _rel(M_ours[k] - _full_mass_matrix(m, d), _full_mass_matrix(m, d)))
-        err_b = max(err_b, _rel(bias_ours[k] - d.qfrc_bias, d.qfrc_bias))
+        err_M = max(err_M, rel_error(M_ours[k] - _full_mass_matrix(m, d), _full_mass_matrix(m, d)))
+        err_b = max(err_b, rel_error(bias_ours[k] - d.qfrc_bias, d.qfrc_bias))
     print(f"\n[{case['name']}] max relative error vs MuJoCo: M {err_M:.2e}, "
           f"bias (C qd + G) {err_b:.2e}")
     assert err_M < RTOL, f"mass matrix: relative error {err_M:.3e} vs mj_fullM"

@@ -13,25 +13,13 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
+from conftest import CROSSCHECK_ROBOTS as ROBOTS  # noqa: E402
+from conftest import rel_error  # noqa: E402
 from scara_control.model.dynamics import RigidBodyDynamics  # noqa: E402
-from scara_control.model.params import Robot  # noqa: E402
 
 N_STATES = 250
 RTOL = 1e-9
-TINY = 1e-300
 
-ROBOTS = {
-    "thesis": Robot.thesis(),
-    "asymmetric": Robot(
-        a1=0.62, a2=0.37, m1=9.3, m2=5.1, m3=1.7, m4=2.45,
-        I1=0.41, I2=0.137, I3=0.0123, I4=0.0311, r1=0.19, r2=0.29, g=9.81,
-        q_min=(-2.9, -2.2, 0.02, -3.0), q_max=(2.6, 2.4, 0.35, 2.8), name="asymmetric",
-    ),
-}
-
-
-def _rel(diff: np.ndarray, ref: np.ndarray) -> float:
-    return float(np.linalg.norm(diff) / max(np.linalg.norm(ref), TINY))
 
 
 @pytest.fixture(scope="module", params=sorted(ROBOTS))
@@ -70,9 +58,9 @@ def test_mass_coriolis_gravity(case: dict) -> None:
         M = np.triu(M) + np.triu(M, 1).T  # CRBA fills the upper triangle only
         G = pin.computeGeneralizedGravity(model, data, q).copy()
         Cqd = pin.nonLinearEffects(model, data, q, qd).copy() - G
-        err["M"] = max(err["M"], _rel(M_ours[k] - M, M))
-        err["Cqd"] = max(err["Cqd"], _rel(C_ours[k] - Cqd, Cqd))
-        err["G"] = max(err["G"], _rel(G_ours[k] - G, G))
+        err["M"] = max(err["M"], rel_error(M_ours[k] - M, M))
+        err["Cqd"] = max(err["Cqd"], rel_error(C_ours[k] - Cqd, Cqd))
+        err["G"] = max(err["G"], rel_error(G_ours[k] - G, G))
     print(f"\n[{case['name']}] max relative error vs Pinocchio: "
           + ", ".join(f"{k} {v:.2e}" for k, v in err.items()))
     for k, v in err.items():
@@ -89,7 +77,7 @@ def test_coriolis_without_gravity(case: dict) -> None:
     worst = 0.0
     for k, (q, qd) in enumerate(zip(case["q"], case["qd"], strict=True)):
         Cqd = pin.rnea(model0, data0, q, qd, np.zeros(4)).copy()
-        worst = max(worst, _rel(C_ours[k] - Cqd, Cqd))
+        worst = max(worst, rel_error(C_ours[k] - Cqd, Cqd))
     assert worst < RTOL, f"C qd (RNEA, g = 0): relative error {worst:.3e}"
 
 
@@ -99,7 +87,7 @@ def test_forward_dynamics(case: dict) -> None:
     worst = 0.0
     for k in range(N_STATES):
         qdd = pin.aba(model, data, case["q"][k], case["qd"][k], case["tau"][k]).copy()
-        worst = max(worst, _rel(qdd_ours[k] - qdd, qdd))
+        worst = max(worst, rel_error(qdd_ours[k] - qdd, qdd))
     print(f"\n[{case['name']}] max relative error of forward dynamics vs pinocchio.aba: "
           f"{worst:.2e}")
     assert worst < RTOL, f"forward dynamics: relative error {worst:.3e} vs pinocchio.aba"
