@@ -58,3 +58,15 @@ def test_export_writes_model(tmp_path, fmt, root):
     out = tmp_path / "sub" / f"robot.{fmt}"
     assert main(["export", "--format", fmt, "--out", str(out)]) == 0
     assert root in out.read_text()
+
+
+def test_readme_python_api_example_runs(tmp_path, monkeypatch):
+    """The README's API block is executed as written (it writes no files)."""
+    monkeypatch.chdir(tmp_path)
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"## Python API\s+```python\n(.*?)```", readme, re.S)
+    assert block, "README has no Python API block"
+    scope: dict = {}
+    exec(compile(block.group(1), "README.md", "exec"), scope)  # noqa: S102 - our own documentation
+    assert scope["result"].ok
+    assert scope["m"]["max_abs_e"].shape == (4,)
