@@ -610,28 +610,25 @@ def _rules(value: object) -> tuple[int, ...]:
     return tuple(out)
 
 
-def _grid_points(value: object) -> int:
+def _integer(value: object, lo: int, hi: float, message: str) -> int:
+    """``value`` as an int in ``[lo, hi]`` (bools rejected), else ValueError ``message``."""
     try:
         if isinstance(value, bool | np.bool_):
             raise TypeError
-        g = operator.index(value)  # type: ignore[arg-type]
+        k = operator.index(value)  # type: ignore[arg-type]
     except TypeError:
-        raise ValueError(f"grid_points must be an integer >= 51, got {value!r}") from None
-    if g < 51:
-        raise ValueError(f"grid_points must be an integer >= 51, got {g}")
-    return g
+        raise ValueError(f"{message}, got {value!r}") from None
+    if not lo <= k <= hi:
+        raise ValueError(f"{message}, got {k}")
+    return k
+
+
+def _grid_points(value: object) -> int:
+    return _integer(value, 51, math.inf, "grid_points must be an integer >= 51")
 
 
 def _joint(joint: object) -> int:
-    try:
-        if isinstance(joint, bool | np.bool_):
-            raise TypeError
-        j = operator.index(joint)  # type: ignore[arg-type]
-    except TypeError:
-        raise ValueError(f"joint must be an integer 0..3, got {joint!r}") from None
-    if not 0 <= j < N_JOINTS:
-        raise ValueError(f"joint must be an integer 0..3, got {j}")
-    return j
+    return _integer(joint, 0, N_JOINTS - 1, "joint must be an integer 0..3")
 
 
 def _vector(name: str, value: object) -> np.ndarray:

@@ -77,6 +77,7 @@ __all__ = [
     "Experiment",
     "EXAMPLE_CONFIG",
     "plain_data",
+    "read_config_file",
     "PRESETS",
     "apply_overrides",
     "build_experiment",
@@ -947,12 +948,12 @@ def load_config_text(text: str, source: str = "<string>", *, overrides: Mapping[
     return build_experiment(raw, source=source, default_name=default_name)
 
 
-def load_config(path: str | Path, *, overrides: Mapping[str, Any] | None = None) -> Experiment:
-    """Read and build the experiment in the TOML file ``path`` (default name: the file's stem)."""
-    p = Path(path)
+def read_config_file(path: str | Path) -> str:
+    """The text of a config file, or one ConfigError naming the file (missing, a directory,
+    unreadable, not UTF-8)."""
     source = str(path)
     try:
-        data = p.read_bytes()
+        data = Path(path).read_bytes()
     except FileNotFoundError:
         raise ConfigError(f"{source}: no such file") from None
     except IsADirectoryError:
@@ -963,7 +964,12 @@ def load_config(path: str | Path, *, overrides: Mapping[str, Any] | None = None)
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{source}: not a UTF-8 text file (byte {exc.start})") from None
-    return load_config_text(text, source, overrides=overrides, default_name=p.stem)
+    return text
+
+
+def load_config(path: str | Path, *, overrides: Mapping[str, Any] | None = None) -> Experiment:
+    """Read and build the experiment in the TOML file ``path`` (default name: the file's stem)."""
+    return load_config_text(read_config_file(path), str(path), overrides=overrides, default_name=Path(path).stem)
 
 
 def _preset_files() -> dict[str, Any]:

@@ -51,6 +51,7 @@ from scara_control.experiments.config import (
     apply_overrides,
     build_experiment,
     plain_data,
+    read_config_file,
 )
 from scara_control.sim import _metrics as MK
 
@@ -585,19 +586,7 @@ def load_sweep_text(text: str, source: str = "<string>", *, overrides: Mapping[s
 
 def load_sweep(path: str | Path, *, overrides: Mapping[str, Any] | None = None) -> Sweep:
     """Read and validate the sweep config in the TOML file ``path`` (see :func:`load_sweep_text`)."""
-    p = Path(path)
-    source = str(path)
-    try:
-        text = p.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{source}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{source}: is a directory, not a config file") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{source}: not a UTF-8 text file (byte {exc.start})") from None
-    except OSError as exc:
-        raise ConfigError(f"{source}: cannot read the file ({exc.strerror})") from None
-    return load_sweep_text(text, source, overrides=overrides)
+    return load_sweep_text(read_config_file(path), str(path), overrides=overrides)
 
 
 def _check_parameters(ctx: _Ctx, sweep: Sweep, base: dict[str, Any]) -> None:
