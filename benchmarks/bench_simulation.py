@@ -52,6 +52,7 @@ from scara_control import (  # noqa: E402
     FuzzySMC,
     RigidBodyDynamics,
     Robot,
+    SimOptions,
     ThesisDynamics,
     simulate,
     thesis_scenario,
@@ -121,7 +122,7 @@ def compiled_case(name, plant, controller, reference, t_final, per_round) -> Cas
 
     def once() -> dict:
         t = time.perf_counter()
-        r = simulate(plant, controller, reference, t_final, dt=DT, backend="compiled")
+        r = simulate(plant, controller, reference, t_final, options=SimOptions(dt=DT), backend="compiled")
         w = time.perf_counter() - t
         if not r.ok or len(r.t) - 1 != steps:
             raise RuntimeError(f"benchmark run failed: {r.meta['status_message']}")
@@ -132,7 +133,8 @@ def compiled_case(name, plant, controller, reference, t_final, per_round) -> Cas
 
 def python_path_case(plant, controller, reference, t_final) -> Case:
     def once() -> float:
-        return simulate(plant, controller, reference, t_final, dt=DT, backend="python").meta["wall_time_s"]
+        return simulate(plant, controller, reference, t_final, options=SimOptions(dt=DT),
+                        backend="python").meta["wall_time_s"]
 
     return Case("python_path_thesis", round(t_final / DT), once, t_final)
 
@@ -222,14 +224,14 @@ def batch_case(name, plant, controllers, reference, t_final, n_threads=None) -> 
 
     def once() -> dict:
         t = time.perf_counter()
-        b = simulate_batch(plant, controllers, reference, t_final, dt=DT, n_threads=n_threads)
+        b = simulate_batch(plant, controllers, reference, t_final, options=SimOptions(dt=DT), n_threads=n_threads)
         w = time.perf_counter() - t
         if int(b.ok.sum()) != n:
             raise RuntimeError(f"{n - int(b.ok.sum())} batch runs diverged")
         return {"s": b.meta["wall_time_s"], "call_s": w}
 
     # warm-up on a tiny batch (compilation); the Case's own warm-up then runs the full batch
-    simulate_batch(plant, controllers[:2], reference, 0.01, dt=DT, n_threads=n_threads)
+    simulate_batch(plant, controllers[:2], reference, 0.01, options=SimOptions(dt=DT), n_threads=n_threads)
     return Case(name, n * steps, once, t_final)
 
 
@@ -266,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
 
     print("(a)-(d) single runs, interleaved: each round runs every case once (compiled: 3 times) ...", flush=True)
     t_short = 0.5 if quick else T_FULL  # python path and MuJoCo
-    q_check = simulate(rigid_plant, rigid_ctrl, ref, t_short, dt=DT).q[-1]
+    q_check = simulate(rigid_plant, rigid_ctrl, ref, t_short, options=SimOptions(dt=DT)).q[-1]
     cases = [compiled_case("compiled_thesis", thesis_plant, thesis_ctrl, ref, T_FULL, 3),
              compiled_case("compiled_rigid", rigid_plant, rigid_ctrl, ref, T_FULL, 3),
              python_path_case(thesis_plant, thesis_ctrl, ref, t_short),

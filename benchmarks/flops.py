@@ -355,10 +355,10 @@ def _loop_per_step(plant, ctrl, repeats: int) -> tuple[float, float]:
     """ns per step of the compiled single-run kernel itself (4 s thesis run, recording off)."""
     from scara_control import thesis_scenario
     from scara_control.sim import _kernels as SK
+    from scara_control.sim.options import SimOptions
     from scara_control.sim.simulate import initial_state, prepare
 
-    pr = prepare(plant, thesis_scenario().reference, 4.0, dt=1e-4, control_dt=None, integrator="rk4", t0=0.0,
-                 limit_margin=0.25, u_bound=1e6)
+    pr = prepare(plant, thesis_scenario().reference, 4.0, SimOptions(dt=1e-4), record=False)
     x0 = initial_state(plant, pr, None, None)
     pert = SK.neutral_perturbations()
     out = []

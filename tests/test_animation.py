@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from scara_control import FuzzySMC, Result, Robot, ThesisDynamics, simulate, thesis_scenario
+from scara_control import FuzzySMC, Result, Robot, SimOptions, ThesisDynamics, simulate, thesis_scenario
 from scara_control.analysis.animation import (
     ANIMATION_FIGSIZE,
     MAX_FRAMES,
@@ -25,7 +25,7 @@ from scara_control.analysis.animation import (
 def run() -> Result:
     plant = ThesisDynamics(Robot.thesis())
     sc = thesis_scenario()
-    return simulate(plant, FuzzySMC.thesis(plant), sc.reference, 0.5, dt=1e-3)
+    return simulate(plant, FuzzySMC.thesis(plant), sc.reference, 0.5, options=SimOptions(dt=1e-3))
 
 
 def _line(fig, panel: int, gid: str):

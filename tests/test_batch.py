@@ -9,10 +9,12 @@ from scara_control import (
     PID,
     SMC,
     FuzzySMC,
+    MetricOptions,
     Perturbations,
     RigidBodyDynamics,
     Robot,
     SensorNoise,
+    SimOptions,
     ThesisDynamics,
     compute_metrics,
     simulate,
@@ -38,13 +40,14 @@ def setup():
 
 def test_batch_equals_single_runs(setup):
     _, sc, ctrls, plants, perts, q0 = setup
-    br = simulate_batch(plants, ctrls, sc.reference, T, q0=q0, qd0=np.zeros(4), perturbations=perts, control_dt=2e-4)
+    br = simulate_batch(plants, ctrls, sc.reference, T, options=SimOptions(control_dt=2e-4), q0=q0, qd0=np.zeros(4),
+                        perturbations=perts)
     assert len(br) == 5 and br.ok.all()
     assert br.meta["n_runs"] == 5 and br.meta["control_dt"] == 2e-4
     for i in range(5):
-        r = simulate(plants[i], ctrls[i], sc.reference, T, q0=q0[i], qd0=np.zeros(4), perturbations=perts[i],
-                     control_dt=2e-4)
-        m = compute_metrics(r, t_ss=br.meta["t_ss"])
+        r = simulate(plants[i], ctrls[i], sc.reference, T, options=SimOptions(control_dt=2e-4), q0=q0[i],
+                     qd0=np.zeros(4), perturbations=perts[i])
+        m = compute_metrics(r, MetricOptions(t_ss=br.meta["t_ss"]))
         for name in ("rmse", "max_abs_e", "iae", "tv", "reaching_time", "lyapunov_fraction", "control_energy"):
             np.testing.assert_array_equal(br.metric(name)[i], m[name])
     assert np.all(np.isnan(br.metric("hf_power_fraction")))
@@ -55,14 +58,15 @@ def test_keep_series_gives_results_and_hf_fraction(setup):
     br = simulate_batch(plant, ctrls[:3], sc.reference, T, keep_series=True)
     assert br.results is not None and len(br.results) == 3
     assert np.all(np.isfinite(br.metric("hf_power_fraction")))
-    np.testing.assert_array_equal(br.metric("rmse")[1], compute_metrics(br.results[1], t_ss=br.meta["t_ss"])["rmse"])
+    np.testing.assert_array_equal(br.metric("rmse")[1],
+                                  compute_metrics(br.results[1], MetricOptions(t_ss=br.meta["t_ss"]))["rmse"])
 
 
 def test_failed_runs_are_counted_and_explained(setup):
     plant = RigidBodyDynamics(Robot.thesis())
     sc = thesis_scenario()
     ctrls = [PID(), PID(Kp=(5e5,) * 4, Ki=(0.0,) * 4, Kd=(0.0,) * 4), PID()]
-    br = simulate_batch(plant, ctrls, sc.reference, 1.0, dt=1e-3)
+    br = simulate_batch(plant, ctrls, sc.reference, 1.0, options=SimOptions(dt=1e-3))
     assert list(br.ok) == [True, False, True]
     assert np.isnan(br.fail_time[0]) and 0 < br.fail_time[1] < 1.0
     assert br.status_messages()[1] != "ok"
@@ -87,7 +91,7 @@ def test_batch_validation(setup):
     with pytest.raises(SimulationError, match="plant has 2 entries but the batch has 3 runs"):
         simulate_batch([plant, plant], ctrls[:3], sc.reference, 0.1)
     with pytest.raises(SimulationError, match="fixed-step integrator"):
-        simulate_batch(plant, ctrls[0], sc.reference, 0.1, integrator="adaptive")
+        simulate_batch(plant, ctrls[0], sc.reference, 0.1, options=SimOptions(integrator="adaptive"))
     with pytest.raises(SimulationError, match=r"q0 must have shape \(4,\) or \(2, 4\)"):
         simulate_batch(plant, ctrls[:2], sc.reference, 0.1, q0=np.zeros((2, 3)))
     with pytest.raises(KeyError, match="unknown metric 'rms'"):

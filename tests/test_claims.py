@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from scara_control.analysis.claims import CLAIMS, DEPENDS, FAILS, HOLDS, Evidence, evaluate_claims
-from scara_control.analysis.metrics import Metrics
-from scara_control.sim._metrics import METRIC_NAMES
+from scara_control.metrics import Metrics
+from scara_control.metrics.streaming import METRIC_NAMES
 
 NAMES = (*METRIC_NAMES, "hf_power_fraction")
 

@@ -17,9 +17,11 @@ from scara_control import (
     ComputedTorque,
     ExponentialSMC,
     FuzzySMC,
+    MetricOptions,
     Result,
     RigidBodyDynamics,
     Robot,
+    SimOptions,
     ThesisDynamics,
     simulate,
     thesis_reference,
@@ -93,9 +95,9 @@ def test_example_config_builds_the_python_api_objects():
     q0, qd0 = thesis_scenario().initial_state()
     np.testing.assert_array_equal(exp.q0, q0)
     np.testing.assert_array_equal(exp.qd0, qd0)
-    assert exp.simulation == {"t_final": 4.0, "dt": 1e-4, "control_dt": 1e-4, "integrator": "rk4",
-                              "limit_margin": 0.25, "u_bound": 1e6}
-    assert exp.metrics == {"t_ss": None, "band": 0.01, "hf_cutoff": 25.0}
+    assert exp.t_final == 4.0
+    assert exp.options == SimOptions(dt=1e-4, control_dt=1e-4, integrator="rk4", limit_margin=0.25, u_bound=1e6)
+    assert exp.metrics == MetricOptions(t_ss=None, band=0.01, hf_cutoff=25.0)
     assert exp.output["format"] == "png" and exp.output["save"] == ("npz",)
     # Its perturbation tables are all neutral: the run equals the unperturbed Python API run.
     short = load_config_text(EXAMPLE_CONFIG, overrides=SHORT)
@@ -118,7 +120,7 @@ def test_thesis_presets_match_the_python_api():
         q0, qd0 = thesis_scenario(start).initial_state()
         np.testing.assert_array_equal(exp.q0, q0)
         np.testing.assert_array_equal(exp.qd0, qd0)
-        assert exp.simulation["t_final"] == 4.0 and exp.simulation["control_dt"] == exp.simulation["dt"] == 1e-4
+        assert exp.t_final == 4.0 and exp.options.control_dt == exp.options.dt == 1e-4
         assert exp.output["plots"] == ("overview",)
     with pytest.raises(ConfigError, match=r"unknown preset 'thesys' \(did you mean 'thesis'\?\)"):
         load_preset("thesys")

@@ -12,7 +12,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from scara_control import RigidBodyDynamics, Robot  # noqa: E402
+from scara_control import RigidBodyDynamics, Robot, SimOptions  # noqa: E402
 from scara_control.control.controllers import FuzzySMC  # noqa: E402
 from scara_control.experiments.scenarios import thesis_scenario  # noqa: E402
 from scara_control.sim.simulate import simulate  # noqa: E402
@@ -42,6 +42,6 @@ def test_fsmc_drives_mujoco_like_our_simulator():
         data.ctrl[:] = out.u
         mujoco.mj_step(model, data)
 
-    ours = simulate(plant, controller, sc.reference, T, dt=dt, q0=q0, qd0=qd0)
+    ours = simulate(plant, controller, sc.reference, T, options=SimOptions(dt=dt), q0=q0, qd0=qd0)
     np.testing.assert_allclose(q_log, ours.q, atol=1e-9)
     assert np.abs(ours.e[-1]).max() < 1e-3  # and it tracks

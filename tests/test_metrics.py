@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from scara_control.analysis.metrics import (
+from scara_control import MetricOptions
+from scara_control.metrics import (
     compute_metrics,
     hf_power_fraction,
     metrics_table,
@@ -31,7 +32,7 @@ def test_constant_error_integrals():
     t = np.linspace(0.0, 2.0, 201)  # h = 0.01
     c = np.array([0.1, -0.2, 0.3, 0.0])
     r = synthetic(t, e=np.tile(c, (201, 1)))
-    m = compute_metrics(r, t_ss=1.0)
+    m = compute_metrics(r, MetricOptions(t_ss=1.0))
     np.testing.assert_allclose(m["rmse"], np.abs(c))
     np.testing.assert_allclose(m["max_abs_e"], np.abs(c))
     np.testing.assert_allclose(m["iae"], np.abs(c) * 2.0)  # |c| T
@@ -42,7 +43,7 @@ def test_constant_error_integrals():
 def test_ramp_error_and_steady_state_window():
     t = np.linspace(0.0, 1.0, 101)
     e = np.outer(t, [1.0, 2.0, -1.0, 0.5])  # e = a t
-    m = compute_metrics(synthetic(t, e=e), t_ss=0.5)
+    m = compute_metrics(synthetic(t, e=e), MetricOptions(t_ss=0.5))
     a = np.array([1.0, 2.0, 1.0, 0.5])
     np.testing.assert_allclose(m["max_abs_e"], a)
     np.testing.assert_allclose(m["max_abs_e_ss"], a)  # max at the end
@@ -85,7 +86,7 @@ def test_reaching_time_and_lyapunov_fraction_by_hand():
     # joint 3: always inside -> reaching time 0, Lyapunov fraction undefined
     s3 = np.zeros(11)
     r = synthetic(t, s=np.column_stack([s0, s1, s2, s3]))
-    m = compute_metrics(r, band=0.25)
+    m = compute_metrics(r, MetricOptions(band=0.25))
     assert m["reaching_time"][0] == pytest.approx(0.4)  # first in-band sample after the last out-of-band
     assert m["reaching_time"][1] == pytest.approx(0.3)
     assert math.isnan(m["reaching_time"][2])
@@ -131,4 +132,39 @@ def test_tables_state_dt_and_control_dt():
     with pytest.raises(KeyError, match="unknown metric 'rsme'"):
         m["rsme"]
     with pytest.raises(ValueError, match=r"band\[0\] must be positive"):
-        compute_metrics(synthetic(t), band=0.0)
+        compute_metrics(synthetic(t), MetricOptions(band=0.0))
+
+
+def test_time_of_the_peak_error():
+    # e_j(t) = sin(pi t) peaks at t = 0.5; joint 2 is a ramp (peak at the end); joint 4 is constant
+    # (the first sample is the peak: ties keep the earliest time).
+    t = np.linspace(0.0, 1.0, 101)
+    e = np.column_stack([np.sin(np.pi * t), -np.sin(np.pi * t), t, np.full(101, 0.3)])
+    m = compute_metrics(synthetic(t, e=e))
+    np.testing.assert_allclose(m["t_max_abs_e"], [0.5, 0.5, 1.0, 0.0], atol=1e-12)
+
+
+def test_an_empty_steady_window_gives_nan_and_a_warning():
+    from scara_control.metrics import SteadyWindowWarning
+
+    t = np.linspace(0.0, 0.2, 21)
+    e = np.tile([0.1, 0.2, 0.3, 0.4], (21, 1))
+    with pytest.warns(SteadyWindowWarning, match="t_ss = 5 s is after the last sample"):
+        m = compute_metrics(synthetic(t, e=e), MetricOptions(t_ss=5.0))
+    for name in ("max_abs_e_ss", "max_abs_ed_ss", "max_abs_s_ss"):
+        assert np.all(np.isnan(m[name])), name  # not 0, which would read as perfect tracking
+    np.testing.assert_allclose(m["max_abs_e"], [0.1, 0.2, 0.3, 0.4])  # the whole-run metrics stand
+    # A window holding only the last sample is not empty.
+    m = compute_metrics(synthetic(t, e=e), MetricOptions(t_ss=0.2))
+    np.testing.assert_allclose(m["max_abs_e_ss"], [0.1, 0.2, 0.3, 0.4])
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    (dict(t_ss=-1.0), "t_ss must be non-negative"),
+    (dict(band=(1, 2, 3)), "band must be a scalar or a sequence of 4"),
+    (dict(band=0.0), r"band\[0\] must be positive"),
+    (dict(hf_cutoff=float("nan")), "hf_cutoff must be finite"),
+])
+def test_metric_options_validate_themselves(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        MetricOptions(**kwargs)

@@ -28,6 +28,8 @@ from scara_control import FuzzySMC, Robot, ThesisDynamics, simulate, thesis_scen
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import numpy_reference as ref_np  # noqa: E402
 
+from scara_control import SimOptions
+
 T, DT = 0.2, 1e-4
 TOL_Q = 1e-12  # rad / m (module docstring)
 
@@ -36,8 +38,8 @@ TOL_Q = 1e-12  # rad / m (module docstring)
 def test_compiled_fsmc_matches_plain_numpy(start):
     scenario = thesis_scenario(start)
     q0, qd0 = scenario.initial_state()
-    ours = simulate(ThesisDynamics(Robot.thesis()), FuzzySMC.thesis(), scenario.reference, T, dt=DT,
-                    q0=q0, qd0=qd0, backend="compiled")
+    ours = simulate(ThesisDynamics(Robot.thesis()), FuzzySMC.thesis(), scenario.reference, T,
+                    options=SimOptions(dt=DT), q0=q0, qd0=qd0, backend="compiled")
     assert ours.ok
     sample = scenario.reference.evaluate(ours.t)
     q, u = ref_np.simulate_fsmc(np.asarray(sample.q), np.asarray(sample.qd), np.asarray(sample.qdd), DT, q0, qd0)

@@ -23,6 +23,7 @@ from scara_control import (
     RigidBodyDynamics,
     Robot,
     SensorNoise,
+    SimOptions,
     compute_metrics,
     simulate,
     thesis_scenario,
@@ -40,7 +41,7 @@ def nominal():
 
 
 def max_err(plant, ctl, sc, **kw):
-    r = simulate(plant, ctl, sc.reference, T, dt=1e-4, **kw)
+    r = simulate(plant, ctl, sc.reference, T, options=SimOptions(dt=1e-4), **kw)
     assert r.ok, r.meta["status_message"]
     return compute_metrics(r)
 
@@ -117,8 +118,8 @@ def test_saturation_rate_limit_and_delay_increase_error(nominal):
 
 def test_longer_control_period_increases_error(nominal):
     _, plant, ctl, sc = nominal
-    errs = [compute_metrics(simulate(plant, ctl, sc.reference, T, dt=1e-4, control_dt=c))["rmse"][[0, 1, 3]]
-            for c in (1e-4, 1e-3, 5e-3)]
+    errs = [compute_metrics(simulate(plant, ctl, sc.reference, T, options=SimOptions(dt=1e-4, control_dt=c)))["rmse"]
+            [[0, 1, 3]] for c in (1e-4, 1e-3, 5e-3)]
     # (the quill's linear reference is tracked exactly by computed torque at any period: rounding only)
     assert np.all(errs[0] < errs[1]) and np.all(errs[1] < errs[2])
 

@@ -122,3 +122,33 @@ def test_surfaces_by_hand():
     assert SlidingSurface("PID", lam).value(e, ed, ie)[0] == pytest.approx(0.2 + 4.0 + 20.0)
     assert not SlidingSurface("PI", lam).relative_degree_one
     np.testing.assert_allclose(SlidingSurface("PID", lam).double_pole(), -20.0)
+
+
+def test_controller_reaching_rate_is_its_reaching_law():
+    """``reaching_rate`` (interpreted kernels) against the equations written out with numpy, and the
+    fuzzy gain from the scheduler's vectorised compiled path."""
+    from scara_control import SMC, ComputedTorque, ExponentialSMC, FuzzySMC, ThesisDynamics
+    from scara_control.control.fuzzy import FuzzyGainScheduler
+    from scara_control.model.params import Robot
+
+    model = ThesisDynamics(Robot.thesis())
+    smc, exp_smc = SMC.thesis(model), ExponentialSMC.thesis(model)
+    s = np.array([-0.7, -1e-3, 2e-6, 0.05, 1.3])
+    for j in range(4):
+        got = [smc.reaching_rate(x, j) for x in s]
+        np.testing.assert_allclose(got, smc.Q[j] * np.sign(s) + smc.K[j] * s, rtol=1e-15)
+        got = [exp_smc.reaching_rate(x, j) for x in s]
+        want = exp_smc.Q[j] * np.exp(-exp_smc.alpha / np.abs(s)) * np.sign(s) + exp_smc.K[j] * s
+        np.testing.assert_allclose(got, want, rtol=1e-14)
+    for defuzzifier in ("weighted-average", "centroid"):
+        fsmc = FuzzySMC.thesis(model, scheduler=FuzzyGainScheduler.thesis(defuzzifier=defuzzifier))
+        k = fsmc.scheduler.gain(np.tile(np.abs(s)[:, None], (1, 4)))
+        for j in range(4):
+            got = [fsmc.reaching_rate(x, j) for x in s]
+            want = fsmc.Q[j] * np.exp(-fsmc.alpha / np.abs(s)) * np.sign(s) + k[:, j] * s
+            np.testing.assert_allclose(got, want, rtol=1e-13)
+    assert fsmc.reaching_rate(0.0, 0) == 0.0
+    with pytest.raises(ValueError, match="CT has no sliding variable"):
+        ComputedTorque(model).reaching_rate(0.1, 0)
+    with pytest.raises(ValueError, match="joint must be 0..3"):
+        smc.reaching_rate(0.1, 4)

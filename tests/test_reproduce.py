@@ -11,6 +11,7 @@ import pytest
 
 from scara_control.analysis.claims import CLAIMS, DEPENDS, FAILS, HOLDS
 from scara_control.cli import main
+from scara_control.metrics import METRIC_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +32,8 @@ def test_reproduce_writes_report_tables_and_figures(report_dir):
         assert c["verdict"] in html and html_escape(c["claim"]) in html
     csv = (report_dir / "metrics.csv").read_text().splitlines()
     assert csv[0].startswith("run,metric,joint,value,unit,dt,control_dt")
-    # 2 models x 2 scenarios x 3 controllers x 19 metrics x 4 joints
-    assert len(csv) - 1 == 2 * 2 * 3 * 19 * 4
+    # 2 models x 2 scenarios x 3 controllers x every metric x 4 joints
+    assert len(csv) - 1 == 2 * 2 * 3 * len(METRIC_NAMES) * 4
     assert "control_dt" in (report_dir / "metrics.md").read_text()
     sens = (report_dir / "sensitivity.csv").read_text().splitlines()
     assert len(sens) - 1 == 2 * 3 * 7 * 5 * 4

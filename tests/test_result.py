@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from scara_control import RigidBodyDynamics, Robot
+from scara_control import RigidBodyDynamics, Robot, SimOptions
 from scara_control.analysis.plots import PLOT_KINDS, compare
 from scara_control.control.controllers import SMC, FuzzySMC
 from scara_control.experiments.scenarios import thesis_scenario
@@ -19,7 +19,8 @@ def result():
     plant = RigidBodyDynamics(Robot.thesis())
     sc = thesis_scenario("offset")
     q0, qd0 = sc.initial_state()
-    return simulate(plant, FuzzySMC.thesis(plant), sc.reference, 0.3, dt=1e-4, control_dt=1e-3, q0=q0, qd0=qd0)
+    return simulate(plant, FuzzySMC.thesis(plant), sc.reference, 0.3, options=SimOptions(dt=1e-4, control_dt=1e-3),
+                    q0=q0, qd0=qd0)
 
 
 def test_signals_and_metadata(result):
@@ -77,7 +78,8 @@ def test_compare_overlays(result):
     plant = RigidBodyDynamics(Robot.thesis())
     sc = thesis_scenario("offset")
     q0, qd0 = sc.initial_state()
-    other = simulate(plant, SMC.thesis(plant), sc.reference, 0.3, dt=1e-4, control_dt=1e-3, q0=q0, qd0=qd0)
+    other = simulate(plant, SMC.thesis(plant), sc.reference, 0.3, options=SimOptions(dt=1e-4, control_dt=1e-3), q0=q0,
+                     qd0=qd0)
     fig = compare([result, other], "u")
     assert len(fig.axes[0].lines) == 2
     fig = compare([result, other], "e", logy=True, joints=(0, 2))

@@ -3,10 +3,12 @@ controller step interface, input validation."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from scara_control import RigidBodyDynamics, Robot, ThesisDynamics
+from scara_control import RigidBodyDynamics, Robot, SimOptions, ThesisDynamics
 from scara_control.control.controllers import (
     PID,
     SMC,
@@ -50,7 +52,7 @@ def test_compiled_and_python_paths_agree(make, Plant):
         actuator=Actuator(tau_max=(300.0, 120.0, 150.0, 10.0), rate_max=(1e5,) * 4, delay=1),
         seed=7,
     )
-    kw = dict(dt=1e-4, control_dt=2e-4, q0=q0, qd0=qd0, perturbations=pert)
+    kw = dict(options=SimOptions(dt=1e-4, control_dt=2e-4), q0=q0, qd0=qd0, perturbations=pert)
     a = simulate(plant, ctl, sc.reference, 0.6, backend="compiled", **kw)
     b = simulate(plant, ctl, sc.reference, 0.6, backend="python", **kw)
     assert a.meta["backend"] == "compiled" and b.meta["backend"] == "python"
@@ -88,8 +90,9 @@ def test_integrator_order_on_a_linear_plant(integrator, order):
     d_exact = 0.05 + v_inf * T - v_inf / k * (1 - np.exp(-k * T))
     errs = []
     for n in (40, 80, 160, 320):
-        r = simulate(plant, _constant_torque_controller([0, 0, u3, 0]), ref, T, dt=T / n, control_dt=T,
-                     integrator=integrator, perturbations=pert, limit_margin=None)
+        r = simulate(plant, _constant_torque_controller([0, 0, u3, 0]), ref, T,
+                     options=SimOptions(dt=T / n, control_dt=T, integrator=integrator, limit_margin=None),
+                     perturbations=pert)
         errs.append(abs(r.q[-1, 2] - d_exact))  # the last recorded sample is t = T
         assert np.all(r.q[:, [0, 1, 3]] == r.q[0, [0, 1, 3]])
     slopes = -np.diff(np.log(errs)) / np.log(2)
@@ -100,10 +103,11 @@ def test_rk4_agrees_with_adaptive_integration():
     plant = ThesisDynamics(Robot.thesis())
     sc = thesis_scenario("offset")
     q0, qd0 = sc.initial_state()
-    kw = dict(control_dt=1e-3, q0=q0, qd0=qd0)
+    kw = dict(q0=q0, qd0=qd0)
     fsmc = FuzzySMC.thesis(plant)
-    rk4 = simulate(plant, fsmc, sc.reference, 0.5, dt=1e-4, **kw)
-    ada = simulate(plant, fsmc, sc.reference, 0.5, dt=1e-3, integrator="adaptive", rtol=1e-11, atol=1e-13, **kw)
+    rk4 = simulate(plant, fsmc, sc.reference, 0.5, options=SimOptions(dt=1e-4, control_dt=1e-3), **kw)
+    adaptive = SimOptions(dt=1e-3, control_dt=1e-3, integrator="adaptive", rtol=1e-11, atol=1e-13)
+    ada = simulate(plant, fsmc, sc.reference, 0.5, options=adaptive, **kw)
     assert ada.meta["backend"] == "python"
     # RK4 at dt = 1e-4 has a local error ~ (dt)^5 f^(5): both agree far below the tracking error.
     np.testing.assert_allclose(rk4.q, ada.q, atol=1e-9)
@@ -145,8 +149,11 @@ def test_step_interface_is_functional_and_integrates_by_trapezoid():
 )
 def test_bad_options_raise_one_clear_error(kwargs, match):
     plant = RigidBodyDynamics(Robot.thesis())
-    with pytest.raises(ValueError, match=match):
-        simulate(plant, PID(), thesis_scenario().reference, 0.1, **kwargs)
+    fields = {f.name for f in dataclasses.fields(SimOptions)}
+    with pytest.raises(ValueError, match=match):  # SimOptions validates itself; simulate the rest
+        options = SimOptions(**{k: v for k, v in kwargs.items() if k in fields})
+        simulate(plant, PID(), thesis_scenario().reference, 0.1, options=options,
+                 **{k: v for k, v in kwargs.items() if k not in fields})
 
 
 def test_bad_objects_raise():
@@ -170,3 +177,40 @@ def test_bad_objects_raise():
         SMC(plant, K=(1, 1, 1, -1))
     with pytest.raises(ValueError, match="variant must be one of"):
         FuzzySMC.thesis(variant="A5")
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    (dict(control_dt=2.5e-4), r"control_dt \(0.00025 s\) must be an integer multiple of dt"),
+    (dict(limit_margin=-0.1), "limit_margin must be non-negative"),
+    (dict(u_bound=0.0), "u_bound must be positive"),
+    (dict(max_steps=0), "max_steps must be a positive integer"),
+    (dict(max_steps=1.5), "max_steps must be a positive integer"),
+])
+def test_sim_options_validate_themselves(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        SimOptions(**kwargs)
+
+
+def test_sim_options_derived_quantities():
+    o = SimOptions(dt=1e-4, control_dt=5e-4)
+    assert (o.sample_period, o.substeps, o.n_samples(4.0)) == (5e-4, 5, 8001)
+    assert SimOptions(dt=1e-3).sample_period == 1e-3  # control_dt defaults to dt
+
+
+def test_runs_too_long_or_too_large_are_refused_before_allocating():
+    from scara_control.sim.batch import simulate_batch
+
+    plant = RigidBodyDynamics(Robot.thesis())
+    ref = thesis_scenario().reference
+    # 1e9 s at dt = 1e-4: 1e13 steps - refused by the step count, with an estimate, in well under a second
+    with pytest.raises(SimulationError, match=r"needs 1e\+13 integration steps \(about .* h at 0.5 us per step\)"):
+        simulate(plant, PID(), ref, 1e9)
+    # a sample period of 1e-12 s behind a 1e-4 s control period: 1e8 steps per sample
+    with pytest.raises(SimulationError, match="more than max_steps"):
+        simulate(plant, PID(), ref, 0.2, options=SimOptions(dt=1e-12, control_dt=1e-4))
+    # 1e4 s recorded at 1e-4 s: 1e8 samples of 264 bytes = 24.6 GiB, over the 2 GiB default
+    with pytest.raises(SimulationError, match=r"records 1e\+08 samples \(24.6 GiB\)"):
+        simulate(plant, PID(), ref, 1e4, options=SimOptions(max_steps=10**9))
+    # the batch path records nothing, so only the step limit applies to it
+    with pytest.raises(SimulationError, match="more than max_steps = 100"):
+        simulate_batch(plant, PID(), ref, 1.0, options=SimOptions(max_steps=100))

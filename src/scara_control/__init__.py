@@ -11,7 +11,6 @@ Public API (everything else is internal and may change):
 True
 """
 
-from scara_control.analysis.metrics import Metrics, compute_metrics
 from scara_control.control.controllers import (
     PID,
     SMC,
@@ -27,6 +26,7 @@ from scara_control.control.controllers import (
 )
 from scara_control.control.fuzzy import FuzzyGainScheduler
 from scara_control.experiments.scenarios import Scenario, thesis_reference, thesis_scenario
+from scara_control.metrics import MetricOptions, Metrics, compute_metrics
 from scara_control.model.dynamics import (
     DynamicsModel,
     RigidBodyDynamics,
@@ -35,6 +35,7 @@ from scara_control.model.dynamics import (
 )
 from scara_control.model.kinematics import JointLimitError, UnreachableError
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS, Robot
+from scara_control.sim.options import SimOptions
 from scara_control.sim.perturbations import Actuator, Disturbance, Friction, Perturbations, SensorNoise
 from scara_control.sim.result import Result
 from scara_control.sim.simulate import SimulationError, simulate
@@ -59,6 +60,7 @@ __all__ = [
     "FuzzyGainScheduler",
     "FuzzySMC",
     "JointLimitError",
+    "MetricOptions",
     "Metrics",
     "Perturbations",
     "Result",
@@ -66,6 +68,7 @@ __all__ = [
     "Robot",
     "Scenario",
     "SensorNoise",
+    "SimOptions",
     "SimulationError",
     "SlidingModeController",
     "SuperTwistingSMC",

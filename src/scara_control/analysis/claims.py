@@ -6,7 +6,7 @@ A claim is checked per plant model and per joint where it applies; the verdict i
 * ``does not hold`` - false in every case,
 * ``depends`` - true in some cases only; the breakdown says which (model, joint, sample period).
 
-Verdicts are computed from :class:`~scara_control.analysis.metrics.Metrics` only (never typed in),
+Verdicts are computed from :class:`~scara_control.metrics.Metrics` only (never typed in),
 so changing a metric changes the verdict (tested). The thresholds that interpret the thesis's
 words ("of order 1e-5", "removed chattering") are stated next to each rule and in the report.
 """
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scara_control.analysis.metrics import Metrics
+from scara_control.metrics import Metrics
 from scara_control.model.params import JOINT_NAMES
 
 __all__ = ["Claim", "Verdict", "Evidence", "CLAIMS", "evaluate_claims", "HOLDS", "FAILS", "DEPENDS"]

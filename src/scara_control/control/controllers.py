@@ -24,14 +24,16 @@ import numpy as np
 
 from scara_control._validation import check_vector
 from scara_control.control import _kernels as CK
-from scara_control.control.fuzzy import FuzzyGainScheduler
+from scara_control.control.fuzzy import FuzzyGainScheduler, clamp_gain, fuzzy_gain_centroid, fuzzy_gain_wavg
 from scara_control.control.reaching import (
+    ROW_K,
     BoundaryLayer,
     ConstantProportional,
     ExponentialSmoothed,
     ReachingLaw,
     SuperTwisting,
 )
+from scara_control.control.reaching import reaching_rate as reaching_kernel
 from scara_control.control.surfaces import SlidingSurface
 from scara_control.model import _kernels as dyn_kernels
 from scara_control.model.dynamics import DynamicsModel, ThesisDynamics
@@ -172,6 +174,33 @@ class CompiledController(Controller):
         has_s = self._pack.codes[CK.C_LAW] == CK.LAW_SMC  # type: ignore[attr-defined]
         return ControlStep(u, new_state, s if has_s else None, k if has_s else None)
 
+    def reaching_rate(self, s: float, joint: int) -> float:
+        """``r(s)`` of joint ``joint`` (0..3) such that, on the controller's own model, ``s dot = -r(s)``.
+
+        The reaching law with this controller's gains - for FSMC with ``k_fuz(|s|)`` and its clamp
+        to ``[K1, K2]`` (eq. 4.13); for super-twisting with ``z = 0``. Evaluated with the source of
+        the compiled kernels, interpreted (a scalar call needs no compilation). Only for laws with
+        a sliding variable (SMC family); raises ``ValueError`` otherwise.
+        """
+        pk = self._pack  # type: ignore[attr-defined]
+        if pk.codes[CK.C_LAW] != CK.LAW_SMC:
+            raise ValueError(f"{self.name} has no sliding variable, hence no reaching law")
+        if isinstance(joint, bool) or not isinstance(joint, int | np.integer) or not 0 <= joint < 4:
+            raise ValueError(f"joint must be 0..3, got {joint!r}")
+        j = int(joint)
+        s = float(s)
+        mode = pk.codes[CK.C_FUZZY]
+        if mode == CK.FUZZY_NONE:
+            k = pk.gains[ROW_K, j]
+        else:
+            if mode == CK.FUZZY_WAVG:
+                kf = _interpreted(fuzzy_gain_wavg)(abs(s), pk.fz_centers[j], pk.fz_sigmas[j], pk.fz_peaks)
+            else:
+                kf = _interpreted(fuzzy_gain_centroid)(abs(s), pk.fz_centers[j], pk.fz_sigmas[j], pk.fz_grid,
+                                                       pk.fz_outmf)
+            k = _interpreted(clamp_gain)(pk.fz_N[j] * kf, pk.fz_K1[j], pk.fz_K2[j])
+        return float(_interpreted(reaching_kernel)(pk.codes[CK.C_REACH], pk.gains, j, s, k, 0.0))
+
     def replace(self, **changes: Any) -> CompiledController:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
@@ -189,6 +218,11 @@ class CompiledController(Controller):
                 v = f"fuzzy scheduler, N = {tuple(float(x) for x in v.N)}, {v.defuzzifier}"
             out[f.name] = v
         return out
+
+
+def _interpreted(kernel: Any) -> Any:
+    """The Python source of a compiled kernel (for scalar calls that need no compilation)."""
+    return getattr(kernel, "py_func", kernel)
 
 
 def _thesis_model() -> DynamicsModel:

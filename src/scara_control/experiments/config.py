@@ -38,8 +38,6 @@ from typing import Any
 
 import numpy as np
 
-from scara_control._validation import check_nonnegative, check_positive, check_vector
-from scara_control.analysis.metrics import DEFAULT_BAND, DEFAULT_HF_CUTOFF
 from scara_control.analysis.plots import PLOT_KINDS
 from scara_control.control.controllers import (
     PID,
@@ -53,12 +51,14 @@ from scara_control.control.controllers import (
 )
 from scara_control.control.fuzzy import DEFUZZIFIERS, FuzzyGainScheduler
 from scara_control.experiments.scenarios import THESIS_OFFSET, thesis_reference, thesis_scenario
+from scara_control.metrics import MetricOptions
 from scara_control.model.dynamics import DynamicsModel, dynamics_model
 from scara_control.model.kinematics import check_joint_limits
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS, Robot
+from scara_control.sim.options import INTEGRATORS, SimOptions
 from scara_control.sim.perturbations import Actuator, Disturbance, Friction, Perturbations, SensorNoise
 from scara_control.sim.result import Result
-from scara_control.sim.simulate import INTEGRATORS, check_friction_stiffness, prepare, simulate
+from scara_control.sim.simulate import check_friction_stiffness, prepare, simulate
 from scara_control.trajectory import (
     CartesianCircle,
     CartesianLine,
@@ -650,9 +650,8 @@ def _check_reference_limits(ctx: _Ctx, robot: Robot, t: np.ndarray, q: np.ndarra
 
 
 # ============================================================================ other sections
-_SIM_DEFAULTS = {k: p.default for k, p in inspect.signature(simulate).parameters.items()
-                 if k in ("dt", "integrator", "limit_margin", "u_bound")}
-_SIM_DEFAULTS["t_final"] = inspect.signature(thesis_scenario).parameters["t_final"].default
+_SIM_DEFAULTS = SimOptions()
+_T_FINAL_DEFAULT = inspect.signature(thesis_scenario).parameters["t_final"].default
 _SIM_KEYS = ("t_final", "dt", "control_dt", "integrator", "limit_margin", "u_bound")
 _START_MODES = ("on-reference", "offset", "explicit")
 _PERTURBATION_PARTS = {  # table -> (class, {key: "vec" | "vec-inf" | "num" | "str" | "int"})
@@ -666,12 +665,14 @@ _FIGURE_FORMATS = ("png", "svg", "pdf")
 _PLOTS = (*PLOT_KINDS, "compare")
 
 
-def _read_simulation(ctx: _Ctx, data: Any) -> dict[str, Any]:
+def _read_simulation(ctx: _Ctx, data: Any) -> tuple[float, SimOptions]:
     sec = _Section(ctx, {} if data is None else data, "simulation", _SIM_KEYS)
-    sim = {k: sec.number(k, _SIM_DEFAULTS[k]) for k in ("t_final", "dt", "limit_margin", "u_bound")}
-    sim["control_dt"] = sec.number("control_dt", sim["dt"])
-    sim["integrator"] = sec.string("integrator", _SIM_DEFAULTS["integrator"], INTEGRATORS)
-    return {k: sim[k] for k in _SIM_KEYS}
+    t_final = sec.number("t_final", _T_FINAL_DEFAULT)
+    kw = {k: sec.number(k, getattr(_SIM_DEFAULTS, k)) for k in ("dt", "limit_margin", "u_bound")}
+    kw["control_dt"] = sec.number("control_dt", kw["dt"])
+    kw["integrator"] = sec.string("integrator", _SIM_DEFAULTS.integrator, INTEGRATORS)
+    with _building(ctx, "simulation", {k: sec.key(k) for k in kw}):
+        return t_final, SimOptions(**kw)
 
 
 def _read_initial(ctx: _Ctx, data: Any, robot: Robot, q_ref0: np.ndarray, qd_ref0: np.ndarray
@@ -725,21 +726,20 @@ def _read_perturbations(ctx: _Ctx, data: Any) -> Perturbations | None:
         return Perturbations(seed=seed, **parts)
 
 
-def _read_metrics(ctx: _Ctx, data: Any) -> dict[str, Any]:
+def _read_metrics(ctx: _Ctx, data: Any, t_final: float) -> MetricOptions:
     sec = _Section(ctx, {} if data is None else data, "metrics", ("t_ss", "band", "hf_cutoff"))
-    t_ss = sec.number("t_ss", None)
-    band = sec.data.get("band", DEFAULT_BAND)
+    kw: dict[str, Any] = {}
+    if "t_ss" in sec:
+        kw["t_ss"] = sec.number("t_ss")
+        if kw["t_ss"] >= t_final:
+            raise ctx.error(sec.key("t_ss"), f"the steady-state window must start before t_final = {t_final:g} s, "
+                                             f"got {kw['t_ss']:g} s")
     if "band" in sec:  # one number, or 4
-        band = sec.number("band") if _is_number(band) else sec.vector("band")
-    hf = sec.number("hf_cutoff", DEFAULT_HF_CUTOFF)
-    if t_ss is not None:
-        with _building(ctx, sec.key("t_ss")):
-            check_nonnegative("t_ss", t_ss)
-    with _building(ctx, sec.key("band")):
-        check_vector("band", band, positive=True)
-    with _building(ctx, sec.key("hf_cutoff")):
-        check_positive("hf_cutoff", hf)
-    return {"t_ss": t_ss, "band": band, "hf_cutoff": hf}
+        kw["band"] = sec.number("band") if _is_number(sec.data["band"]) else sec.vector("band")
+    if "hf_cutoff" in sec:
+        kw["hf_cutoff"] = sec.number("hf_cutoff")
+    with _building(ctx, "metrics", {k: sec.key(k) for k in kw}):
+        return MetricOptions(**kw)
 
 
 def _read_output(ctx: _Ctx, data: Any) -> dict[str, Any]:
@@ -782,12 +782,13 @@ class Experiment:
     reference : Trajectory
     q0, qd0 : ndarray, shape (4,)
         Initial state (read-only).
-    simulation : dict
-        Keyword arguments of :func:`scara_control.simulate`: ``t_final, dt, control_dt,
-        integrator, limit_margin, u_bound``.
+    t_final : float
+        End of every run, s.
+    options : SimOptions
+        How the runs are integrated (``[simulation]`` without ``t_final``).
     perturbations : Perturbations or None
-    metrics : dict
-        Keyword arguments of :func:`scara_control.compute_metrics`: ``t_ss, band, hf_cutoff``.
+    metrics : MetricOptions
+        Options of :func:`scara_control.compute_metrics` (``[metrics]``).
     output : dict
         ``dir`` (Path, relative to the current directory), ``format``, ``save``, ``plots``.
     """
@@ -801,9 +802,10 @@ class Experiment:
     reference: Trajectory
     q0: np.ndarray
     qd0: np.ndarray
-    simulation: dict[str, Any]
+    t_final: float
+    options: SimOptions
     perturbations: Perturbations | None
-    metrics: dict[str, Any]
+    metrics: MetricOptions
     output: dict[str, Any]
 
     @property
@@ -824,8 +826,8 @@ class Experiment:
     def run(self, controller_index: int | str = 0) -> Result:
         """Simulate controller ``controller_index`` (an index, or a controller name)."""
         ctrl = self.controllers[self._index(controller_index)]
-        return simulate(self.plant, ctrl, self.reference, q0=self.q0, qd0=self.qd0,
-                        perturbations=self.perturbations, label=ctrl.name, **self.simulation)
+        return simulate(self.plant, ctrl, self.reference, self.t_final, options=self.options, q0=self.q0,
+                        qd0=self.qd0, perturbations=self.perturbations, label=ctrl.name)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Experiment:
         """The experiment rebuilt from :attr:`raw` with overrides (see :func:`apply_overrides`)."""
@@ -851,9 +853,9 @@ class Experiment:
                           "class": type(self.reference).__name__, "duration": self.reference.duration},
             "initial": {"start": (self.raw.get("initial") or {}).get("start", "on-reference"),
                         "q0": self.q0.tolist(), "qd0": self.qd0.tolist()},
-            "simulation": dict(self.simulation),
+            "simulation": {"t_final": self.t_final, **self.options.to_dict()},
             "perturbations": None if self.perturbations is None else self.perturbations.describe(),
-            "metrics": dict(self.metrics),
+            "metrics": self.metrics.to_dict(),
             "output": {**self.output, "dir": str(self.output["dir"])},
             "config": self.raw,
         }
@@ -895,13 +897,11 @@ def build_experiment(raw: Mapping[str, Any], *, source: str = "<dict>", default_
     psec = _Section(ctx, top.table("plant") or {}, "plant", ("model",))
     plant = dynamics_model(psec.string("model", "thesis", ("thesis", "rigid-body")), robot)
 
-    simulation = _read_simulation(ctx, top.table("simulation"))
+    t_final, options = _read_simulation(ctx, top.table("simulation"))
     reference = _build_reference(ctx, top.data.get("reference"), robot)
     sim_keys = {k: f"simulation.{k}" for k in _SIM_KEYS}
     with _building(ctx, "simulation", sim_keys):
-        pr = prepare(plant, reference, simulation["t_final"], dt=simulation["dt"],
-                     control_dt=simulation["control_dt"], integrator=simulation["integrator"], t0=0.0,
-                     limit_margin=simulation["limit_margin"], u_bound=simulation["u_bound"])
+        pr = prepare(plant, reference, t_final, options)
     _check_reference_limits(ctx, robot, pr.t_grid, pr.ref_q)
     q0, qd0 = _read_initial(ctx, top.table("initial"), robot, pr.ref_q[0], pr.ref_qd[0])
 
@@ -920,14 +920,14 @@ def build_experiment(raw: Mapping[str, Any], *, source: str = "<dict>", default_
         seen[stem] = i
 
     perturbations = _read_perturbations(ctx, top.table("perturbations"))
-    if perturbations is not None and simulation["integrator"] != "adaptive":
+    if perturbations is not None and options.integrator != "adaptive":
         x0 = np.concatenate([q0, qd0])
         with _building(ctx, "perturbations.friction.v_s"):
-            check_friction_stiffness(plant, perturbations.pack(), x0, simulation["dt"])
+            check_friction_stiffness(plant, perturbations.pack(), x0, options.dt)
     return Experiment(
         name=name, source=source, raw=raw, robot=robot, plant=plant, controllers=controllers,
-        reference=reference, q0=q0, qd0=qd0, simulation=simulation, perturbations=perturbations,
-        metrics=_read_metrics(ctx, top.table("metrics")), output=_read_output(ctx, top.table("output")),
+        reference=reference, q0=q0, qd0=qd0, t_final=t_final, options=options, perturbations=perturbations,
+        metrics=_read_metrics(ctx, top.table("metrics"), t_final), output=_read_output(ctx, top.table("output")),
     )
 
 

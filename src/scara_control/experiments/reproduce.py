@@ -23,10 +23,10 @@ import numpy as np
 
 from scara_control.analysis import plots
 from scara_control.analysis.claims import DEPENDS, FAILS, HOLDS, Evidence, evaluate_claims
-from scara_control.analysis.metrics import Metrics, compute_metrics, metrics_table, table_to_csv, table_to_markdown
 from scara_control.analysis.report import FigureRef, Report
 from scara_control.control.fuzzy import plot_membership_functions
 from scara_control.experiments.config import load_preset
+from scara_control.metrics import Metrics, compute_metrics, metrics_table, table_to_csv, table_to_markdown
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 from scara_control.sim.result import Result
 from scara_control.sim.simulate import simulate
@@ -107,41 +107,11 @@ def reaching_decades(rate, s0: float = 1.5, levels: tuple[float, ...] = DECADE_L
     return np.diff(first)
 
 
-def _interpreted(kernel):
-    """The Python source of a compiled kernel (a few hundred scalar calls are cheaper interpreted
-    than compiling a batch wrapper that ``scara reproduce`` needs nowhere else)."""
-    return getattr(kernel, "py_func", kernel)
-
-
 def law_decades(controller) -> np.ndarray:
-    """:func:`reaching_decades` per joint for the reaching law of an SMC or FSMC (its own gains),
-    i.e. the closed loop on the nominal model in continuous time - the setting of Theorem 1."""
-    from scara_control.control import fuzzy
-
-    out = []
-    for j in range(4):
-        if hasattr(controller, "scheduler"):
-            pk = controller.scheduler.packed()
-            if pk.mode == fuzzy.CENTROID:
-                kf = _interpreted(fuzzy.fuzzy_gain_centroid)
-                args = (pk.centers[j], pk.sigmas[j], pk.out_grid, pk.out_mf_by_rule)
-            else:
-                kf = _interpreted(fuzzy.fuzzy_gain_wavg)
-                args = (pk.centers[j], pk.sigmas[j], pk.peaks_by_rule)
-            clamp = _interpreted(fuzzy.clamp_gain)
-            Q, alpha = controller.Q[j], controller.alpha
-
-            def rate(x, Q=Q, alpha=alpha, j=j, kf=kf, args=args, clamp=clamp, pk=pk):
-                a = abs(x)
-                k = clamp(pk.N[j] * kf(a, *args), pk.K1[j], pk.K2[j])
-                return (Q * math.exp(-alpha / a) if a > 0 else 0.0) * math.copysign(1.0, x) + k * x
-        else:
-            Q, K = controller.Q[j], controller.K[j]
-
-            def rate(x, Q=Q, K=K):
-                return Q * math.copysign(1.0, x) + K * x
-        out.append(reaching_decades(rate))
-    return np.array(out)
+    """:func:`reaching_decades` per joint for the reaching law of an SMC or FSMC (its own gains,
+    :meth:`~scara_control.control.controllers.CompiledController.reaching_rate`), i.e. the closed
+    loop on the nominal model in continuous time - the setting of Theorem 1."""
+    return np.array([reaching_decades(lambda x, j=j: controller.reaching_rate(x, j)) for j in range(4)])
 
 
 def _save(fig, path: Path, dpi: int = 90) -> Path:
@@ -198,7 +168,7 @@ def reproduce(
                     progress.step(f"{model} / {scen} / {ctl.name}")
         metrics_cfg = experiments[(models[0], "thesis")].metrics
         mets: dict[str, dict[str, dict[str, Metrics]]] = {
-            model: {scen: {c: compute_metrics(r, **metrics_cfg) for c, r in per.items()} for scen, per in sc.items()}
+            model: {scen: {c: compute_metrics(r, metrics_cfg) for c, r in per.items()} for scen, per in sc.items()}
             for model, sc in runs.items()
         }
 
@@ -215,7 +185,7 @@ def reproduce(
             fsmc = [i for i, c in enumerate(experiments[(model, "thesis")].controllers) if c.name == "FSMC"][0]
             exp = load_preset("thesis", overrides={"plant.model": model, "controllers[*].gravity": True,
                                                    **overrides_t})
-            gravity_fix[model] = compute_metrics(exp.run(fsmc), **metrics_cfg)
+            gravity_fix[model] = compute_metrics(exp.run(fsmc), metrics_cfg)
             progress.step(f"{model} / FSMC with gravity term")
 
         # ---------------------------------------------------------------- sensitivity to control_dt
@@ -231,10 +201,9 @@ def reproduce(
             model, exp, i, ctl, cdt = job
             n_sub = round(cdt / BASE_DT)
             dt = BASE_DT if n_sub >= 1 and abs(n_sub * BASE_DT - cdt) <= 1e-12 else cdt
-            sim = {**exp.simulation, "dt": dt, "control_dt": cdt}
-            r = simulate(exp.plant, ctl, exp.reference, q0=exp.q0, qd0=exp.qd0, perturbations=exp.perturbations,
-                         label=ctl.name, **sim)
-            return model, ctl.name, cdt, compute_metrics(r, **metrics_cfg)
+            r = simulate(exp.plant, ctl, exp.reference, exp.t_final, options=exp.options.replace(dt=dt, control_dt=cdt),
+                         q0=exp.q0, qd0=exp.qd0, perturbations=exp.perturbations, label=ctl.name)
+            return model, ctl.name, cdt, compute_metrics(r, metrics_cfg)
 
         with ThreadPoolExecutor(max_workers=2) as pool:
             for model, name, cdt, m in pool.map(run_sens, jobs):
@@ -406,7 +375,7 @@ def _report(runs, mets, sens, gravity_fix, decay, verdicts, experiments, figs, m
     from scara_control import __version__
 
     exp = experiments[(models[0], "thesis")]
-    sim = exp.simulation
+    opts = exp.options
     rep = Report("scara-control: the thesis's claims, reproduced and checked")
     rep.paragraph(
         "This report re-runs the experiments of chapter 5 of the thesis <i>Trajectory Tracking Control Simulation "
@@ -414,8 +383,8 @@ def _report(runs, mets, sens, gravity_fix, decay, verdicts, experiments, figs, m
         "with scara-control, and checks each of its claims against the measured metrics. Every verdict below is "
         "computed from the metrics by a stated rule; nothing is typed in.", raw=True)
     rep.paragraph(
-        f"Conditions of the main runs: plant models {', '.join(models)}; dt = {sim['dt']:g} s (RK4), control_dt = "
-        f"{sim['control_dt'] or sim['dt']:g} s (zero-order hold), t_final = {sim['t_final']:g} s; reference: the "
+        f"Conditions of the main runs: plant models {', '.join(models)}; dt = {opts.dt:g} s (RK4), control_dt = "
+        f"{opts.sample_period:g} s (zero-order hold), t_final = {exp.t_final:g} s; reference: the "
         "thesis scenario (quintic 0 to 1 rad over 1.5 s on joints 1, 2, 4; d3 = 0.05 + 0.05 t m); controllers with "
         "the thesis's gains (ch. 5), the thesis's own equations as their model and the gravity term dropped, as in "
         "the thesis's code (appendix A2, A4). Scenario 'thesis' starts on the reference, 'thesis-offset' at rest "

@@ -30,9 +30,9 @@ import matplotlib
 import numpy as np
 
 from scara_control.analysis import plots
-from scara_control.analysis.metrics import METRIC_NAMES, Metrics, compute_metrics, metrics_table, table_to_csv
-from scara_control.analysis.metrics import table_to_markdown as metrics_markdown
 from scara_control.experiments.config import Experiment, file_stem
+from scara_control.metrics import METRIC_NAMES, Metrics, compute_metrics, metrics_table, table_to_csv
+from scara_control.metrics import table_to_markdown as metrics_markdown
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 from scara_control.sim.result import Result
 
@@ -147,7 +147,7 @@ def _simulate_all(exp: Experiment, quiet: bool) -> tuple[dict[str, Result], dict
 
 def _metrics(r: Result, exp: Experiment) -> Metrics:
     if len(r) >= 2:
-        return compute_metrics(r, **exp.metrics)
+        return compute_metrics(r, exp.metrics)
     # A run that failed at its first sample has nothing to measure: NaN, with its conditions.
     conditions = {"label": r.label, "plant_model": r.meta.get("plant_model"), "dt": r.dt,
                   "control_dt": r.control_dt, "integrator": r.meta.get("integrator"), "status": r.status}
@@ -201,7 +201,7 @@ def _write_tables(exp: Experiment, metrics: dict[str, Metrics], records: list[Ru
     csv_path.write_text(table_to_csv(rows))
 
     lines = [f"# Experiment `{exp.name}`", "", f"Source: `{exp.source}`; plant model `{exp.plant.name}`, "
-             f"robot `{exp.robot.name}`, t_final = {exp.simulation['t_final']:g} s.", "",
+             f"robot `{exp.robot.name}`, t_final = {exp.t_final:g} s.", "",
              "| run | status | reason | samples |", "|---|---|---|---|"]
     for rec in records:
         reason = "" if rec.status == "ok" else f"{rec.message} at t = {rec.fail_time:.6g} s"

@@ -53,7 +53,7 @@ from scara_control.experiments.config import (
     plain_data,
     read_config_file,
 )
-from scara_control.sim import _metrics as MK
+from scara_control.metrics import streaming as MK
 
 __all__ = [
     "DEFAULT_METRICS",
@@ -73,7 +73,7 @@ __all__ = [
 SWEEP_MODES = ("monte-carlo", "grid")
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 DEFAULT_METRICS = ("max_abs_e", "rmse", "tv_per_s", "peak_abs_u", "control_energy")
-TABLE_METRICS: tuple[str, ...] = MK.METRIC_NAMES
+TABLE_METRICS: tuple[str, ...] = MK.METRIC_NAMES[:MK.N_STREAMING]
 """Metrics in every row: all that the batch simulator computes in its loop (docs/metrics.md)."""
 DEFAULT_CHUNK_SIZE = 25
 MANIFEST_FORMAT = "scara-sweep/1"
@@ -466,13 +466,10 @@ class Sweep:
         metrics = np.full((n, len(TABLE_METRICS), 4), np.nan)
         for idx in groups.values():
             e0 = exps[idx[0]]
-            br = simulate_batch([exps[i].plant for i in idx], [ctrls[i] for i in idx], e0.reference,
-                                e0.simulation["t_final"], dt=e0.simulation["dt"],
-                                control_dt=e0.simulation["control_dt"], integrator=e0.simulation["integrator"],
-                                q0=np.array([exps[i].q0 for i in idx]), qd0=np.array([exps[i].qd0 for i in idx]),
-                                perturbations=[exps[i].perturbations for i in idx],
-                                limit_margin=e0.simulation["limit_margin"], u_bound=e0.simulation["u_bound"],
-                                t_ss=e0.metrics["t_ss"], band=e0.metrics["band"], n_threads=n_threads)
+            br = simulate_batch([exps[i].plant for i in idx], [ctrls[i] for i in idx], e0.reference, e0.t_final,
+                                options=e0.options, metrics=e0.metrics, q0=np.array([exps[i].q0 for i in idx]),
+                                qd0=np.array([exps[i].qd0 for i in idx]),
+                                perturbations=[exps[i].perturbations for i in idx], n_threads=n_threads)
             cols = br.columns()
             for k, i in enumerate(idx):
                 status[i] = str(cols["status"][k])
@@ -546,8 +543,9 @@ def _batch_signature(exp: Experiment, ctrl: Any) -> str:
     law = [np.asarray(getattr(pk, f)).tolist() for f in ("codes", "fz_centers", "fz_sigmas", "fz_peaks", "fz_grid",
                                                          "fz_outmf")]
     lo, hi = exp.plant.robot.limits
-    return json.dumps(plain_data([exp.simulation, exp.raw.get("reference"), exp.metrics, exp.plant.name,
-                                  np.asarray(lo).tolist(), np.asarray(hi).tolist(), law]), sort_keys=True)
+    return json.dumps(plain_data([exp.t_final, exp.options.to_dict(), exp.raw.get("reference"), exp.metrics.to_dict(),
+                                  exp.plant.name, np.asarray(lo).tolist(), np.asarray(hi).tolist(), law]),
+                      sort_keys=True)
 
 
 # ============================================================================ loading
@@ -574,7 +572,7 @@ def load_sweep_text(text: str, source: str = "<string>", *, overrides: Mapping[s
     base = {k: v for k, v in raw.items() if k != "sweep"}
     default_name = Path(source).stem if source and not source.startswith("<") else "sweep"
     experiment = build_experiment(base, source=source, default_name=default_name)
-    if experiment.simulation["integrator"] == "adaptive":
+    if experiment.options.integrator == "adaptive":
         raise ctx.error("simulation.integrator", 'a sweep needs a fixed-step integrator ("rk4" or "euler"), '
                                                  'got "adaptive"')
     sweep = Sweep(source=source, text=text, overrides=overrides, config=raw, spec=spec, experiment=experiment)

@@ -28,10 +28,10 @@ from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogLocator, NullLocator
 
-from scara_control.analysis.metrics import METRIC_INFO, metric_unit
 from scara_control.analysis.plots import fixed_layout
 from scara_control.analysis.report import FigureRef, Report
 from scara_control.experiments.config import file_stem
+from scara_control.metrics import METRIC_INFO, metric_unit
 from scara_control.model.params import JOINT_NAMES
 
 __all__ = ["summarize", "failures", "write_outputs", "print_summary", "plot_box", "plot_vs_parameter",
@@ -107,14 +107,14 @@ def _md(text: str) -> str:
 
 def _overview(sweep: Any) -> list[str]:
     exp = sweep.experiment
-    sim = exp.simulation
+    opts = exp.options
     return [
         f"Source `{sweep.source}`; {sweep.n_runs} runs = {sweep.n_samples} parameter sets x "
         f"{len(sweep.controller_names)} controllers ({', '.join(sweep.controller_names)}); mode "
         f"`{sweep.spec.mode}`, seed {sweep.spec.seed}, {len(sweep.chunks())} chunks of up to "
         f"{sweep.spec.chunk_size} runs.",
-        f"Plant `{exp.plant.name}` (robot `{exp.robot.name}`); t_final = {sim['t_final']:g} s, dt = {sim['dt']:g} s, "
-        f"control_dt = {sim['control_dt']:g} s, integrator `{sim['integrator']}`.",
+        f"Plant `{exp.plant.name}` (robot `{exp.robot.name}`); t_final = {exp.t_final:g} s, dt = {opts.dt:g} s, "
+        f"control_dt = {opts.sample_period:g} s, integrator `{opts.integrator}`.",
         "Statistics are over the runs that completed; a diverged run counts only in the failure rate.",
     ]
 

@@ -16,8 +16,8 @@ import numpy as np
 
 from scara_control._jit import njit
 from scara_control.control import _kernels as CK
+from scara_control.metrics import streaming as MK
 from scara_control.model import _kernels as dyn
-from scara_control.sim import _metrics as MK
 
 # ---------------------------------------------------------------- perturbation vector layout
 PT_VISCOUS = 0  # 4: viscous friction coefficients, N m s/rad (N s/m)

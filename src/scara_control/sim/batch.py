@@ -21,14 +21,16 @@ from typing import Any
 import numpy as np
 
 from scara_control.control.controllers import CompiledController
+from scara_control.metrics import streaming as MK
+from scara_control.metrics.compute import MetricOptions, check_steady_window
 from scara_control.model.dynamics import DynamicsModel
 from scara_control.model.params import JOINT_NAMES
 from scara_control.sim import _kernels as SK
-from scara_control.sim import _metrics as MK
+from scara_control.sim.options import SimOptions
 from scara_control.sim.perturbations import Perturbations
 from scara_control.sim.result import Result
 from scara_control.sim.simulate import (
-    INTEGRATORS,
+    INTEGRATOR_CODES,
     SimulationError,
     check_friction_stiffness,
     initial_state,
@@ -106,17 +108,11 @@ def simulate_batch(
     reference: Any,
     t_final: float,
     *,
-    dt: float = 1e-4,
-    control_dt: float | None = None,
-    integrator: str = "rk4",
+    options: SimOptions | None = None,
+    metrics: MetricOptions | None = None,
     q0: Any = None,
     qd0: Any = None,
     perturbations: Perturbations | Sequence[Perturbations] | None = None,
-    t0: float = 0.0,
-    limit_margin: float | None = 0.25,
-    u_bound: float = 1e6,
-    t_ss: float | None = None,
-    band: float | Sequence[float] = MK.DEFAULT_BAND,
     keep_series: bool = False,
     n_threads: int | None = None,
 ) -> BatchResult:
@@ -125,11 +121,16 @@ def simulate_batch(
     Each of ``plant``, ``controller``, ``perturbations`` may be one object (shared) or a sequence
     of ``n``; ``q0`` and ``qd0`` may be (4,) or (n, 4). All plants must be the same model kind
     and all controllers the same control law (same class, surface, reaching law and fuzzy
-    membership functions; gains, N, K1, K2 and internal-model parameters may differ). Options as
-    :func:`simulate`; ``t_ss`` and ``band`` as :func:`compute_metrics` (the high-frequency power
+    membership functions; gains, N, K1, K2 and internal-model parameters may differ).
+    ``options`` as :func:`~scara_control.sim.simulate.simulate` (a fixed-step integrator);
+    ``metrics`` as :func:`~scara_control.metrics.compute_metrics` (the high-frequency power
     fraction needs series: it is NaN unless ``keep_series``). ``n_threads``: worker threads
-(default: the number of CPUs).
+    (default: the number of CPUs).
     """
+    options = SimOptions() if options is None else options
+    mopts = MetricOptions() if metrics is None else metrics
+    if not isinstance(mopts, MetricOptions):
+        raise SimulationError(f"metrics must be a MetricOptions, got {type(mopts).__name__}")
     plants = _per_run("plant", plant, None)
     ctrls = _per_run("controller", controller, None)
     perts = _per_run("perturbations", perturbations, None)
@@ -166,11 +167,11 @@ def simulate_batch(
     for i, pt in enumerate(perts):
         if pt is not None and not isinstance(pt, Perturbations):
             raise SimulationError(f"perturbations[{i}] must be a Perturbations object or None")
+    integrator = options.integrator
     if integrator == "adaptive":
         raise SimulationError("simulate_batch needs a fixed-step integrator ('rk4' or 'euler')")
 
-    pr = prepare(plants[0], reference, t_final, dt=dt, control_dt=control_dt, integrator=integrator, t0=t0,
-                 limit_margin=limit_margin, u_bound=u_bound)
+    pr = prepare(plants[0], reference, t_final, options, record=keep_series)
     X0 = np.empty((n, 8))
     PERT = np.empty((n, SK.N_PERT))
     for i in range(n):
@@ -181,27 +182,25 @@ def simulate_batch(
         lo, hi = plants[i].robot.limits
         if not np.array_equal(lo, plants[0].robot.limits[0]) or not np.array_equal(hi, plants[0].robot.limits[1]):
             raise SimulationError(f"plant[{i}] has other joint limits than plant[0]; one set of limits per batch")
-    t_ss_v = float(pr.t_grid[0] + 0.5 * (pr.t_grid[-1] - pr.t_grid[0])) if t_ss is None else float(t_ss)
-    band_v = np.broadcast_to(np.asarray(band, dtype=float), (4,)).copy()
-    if np.any(~np.isfinite(band_v)) or np.any(band_v <= 0):
-        raise SimulationError(f"band must be positive, got {band!r}")
+    t_ss_v = mopts.window_start(pr.t_grid[0], pr.t_grid[-1])
+    check_steady_window(t_ss_v, float(pr.t_grid[-1]))
+    band_v = mopts.band_vector()
 
     meta = {"n_runs": n, "dt": pr.dt, "control_dt": pr.Tc, "integrator": integrator, "t0": pr.t0,
             "t_final": float(pr.t_grid[-1]), "plant_model": plants[0].name, "controller": ctrls[0].name,
             "t_ss": t_ss_v, "band": band_v.tolist(), "n_steps": pr.n}
     wall = time.perf_counter()
     if keep_series:
-        results = _series_batch(plants, ctrls, perts, reference, t_final, X0, dt, control_dt, integrator, t0,
-                                limit_margin, u_bound, n_threads)
-        metrics = np.full((n, len(MK.METRIC_NAMES) + 1, 4), np.nan)
+        results = _series_batch(plants, ctrls, perts, reference, t_final, X0, options, n_threads)
+        values = np.full((n, MK.N_METRICS, 4), np.nan)
         status = np.array([r.meta["status_code"] for r in results], dtype=np.int64)
         fail = np.array([np.nan if r.ok else r.meta["fail_time"] for r in results])
         for i, r in enumerate(results):
             arrays = [np.ascontiguousarray(a) for a in (r.e, r.ed, r.s, r.u)]
-            MK.metrics_from_series(np.ascontiguousarray(r.t), *arrays, t_ss_v, band_v, metrics[i, :-1])
-            metrics[i, -1] = MK.hf_power_fraction(r.u, 1.0 / pr.Tc, MK.DEFAULT_HF_CUTOFF)
+            MK.metrics_from_series(np.ascontiguousarray(r.t), *arrays, t_ss_v, band_v, values[i])
+            values[i, MK.M_HF_FRACTION] = MK.hf_power_fraction(r.u, 1.0 / pr.Tc, mopts.hf_cutoff)
         meta["wall_time_s"] = time.perf_counter() - wall
-        return BatchResult(metrics, status, fail, (*MK.METRIC_NAMES, "hf_power_fraction"), meta, results)
+        return BatchResult(values, status, fail, MK.METRIC_NAMES, meta, results)
 
     packs = [c.pack() for c in ctrls]
     P = np.ascontiguousarray([p.params for p in plants])
@@ -210,7 +209,7 @@ def simulate_batch(
     FZ_N = np.ascontiguousarray([pk.fz_N for pk in packs])
     FZ_K1 = np.ascontiguousarray([pk.fz_K1 for pk in packs])
     FZ_K2 = np.ascontiguousarray([pk.fz_K2 for pk in packs])
-    out = np.empty((n, MK.N_METRICS, 4))
+    out = np.full((n, MK.N_METRICS, 4), np.nan)
     st = np.zeros((n, 3))
     state0 = ctrls[0].initial_state()
     empty_t, empty_4 = np.empty(0), np.empty((0, 4))
@@ -219,7 +218,7 @@ def simulate_batch(
     def one(i: int) -> None:
         # The single-run kernel with recording off and metrics on; it releases the GIL, so the
         # threads run in parallel (no separate parallel kernel to compile).
-        SK.run(plants[0].kind, P[i], PERT[i], INTEGRATORS[integrator], pr.dt, pr.n_sub, pr.Tc, pr.t0,
+        SK.run(plants[0].kind, P[i], PERT[i], INTEGRATOR_CODES[integrator], pr.dt, pr.n_sub, pr.Tc, pr.t0,
                pk0.codes, GAINS[i], MP[i], pk0.fz_centers, pk0.fz_sigmas, pk0.fz_peaks, pk0.fz_grid, pk0.fz_outmf,
                FZ_N[i], FZ_K1[i], FZ_K2[i], pr.ref_q, pr.ref_qd, pr.ref_qdd, X0[i], state0, pr.qlo, pr.qhi,
                pr.u_bound, empty_t, empty_4, empty_4, empty_4, empty_4, empty_4, True, t_ss_v, band_v, out[i], st[i])
@@ -228,17 +227,14 @@ def simulate_batch(
     with ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(one, range(n)))
     meta["wall_time_s"] = time.perf_counter() - wall
-    metrics = np.concatenate([out, np.full((n, 1, 4), np.nan)], axis=1)
-    return BatchResult(metrics, st[:, 0].astype(np.int64), np.where(st[:, 0] == 0, np.nan, st[:, 1]),
-                       (*MK.METRIC_NAMES, "hf_power_fraction"), meta, None)
+    return BatchResult(out, st[:, 0].astype(np.int64), np.where(st[:, 0] == 0, np.nan, st[:, 1]),
+                       MK.METRIC_NAMES, meta, None)
 
 
-def _series_batch(plants, ctrls, perts, reference, t_final, X0, dt, control_dt, integrator, t0, limit_margin,
-                  u_bound, n_threads) -> list[Result]:
+def _series_batch(plants, ctrls, perts, reference, t_final, X0, options, n_threads) -> list[Result]:
     def one(i: int) -> Result:
-        return simulate(plants[i], ctrls[i], reference, t_final, dt=dt, control_dt=control_dt, integrator=integrator,
-                        q0=X0[i, :4], qd0=X0[i, 4:], perturbations=perts[i], t0=t0, limit_margin=limit_margin,
-                        u_bound=u_bound, backend="compiled")
+        return simulate(plants[i], ctrls[i], reference, t_final, options=options, q0=X0[i, :4], qd0=X0[i, 4:],
+                        perturbations=perts[i], backend="compiled")
 
     workers = n_threads or min(len(plants), 2)
     with ThreadPoolExecutor(max_workers=workers) as pool:

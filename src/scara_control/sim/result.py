@@ -28,7 +28,7 @@ SIGNALS = ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "u", "s", "k")
 class Result:
     """One simulation run. ``meta`` holds the conditions (controller, plant, dt, control_dt, ...).
 
-    Use :meth:`plot` for figures, :func:`scara_control.analysis.metrics.compute_metrics` (or
+    Use :meth:`plot` for figures, :func:`scara_control.metrics.compute_metrics` (or
     :meth:`metrics`) for numbers, :meth:`to_dataframe` / :meth:`save` for data.
     """
 
@@ -84,11 +84,11 @@ class Result:
         return int(self.t.shape[0])
 
     # ------------------------------------------------------------------ analysis (delegated)
-    def metrics(self, **options: Any):  # noqa: ANN201 - see analysis.metrics
-        """Shortcut for :func:`scara_control.analysis.metrics.compute_metrics(self, ...)`."""
-        from scara_control.analysis.metrics import compute_metrics
+    def metrics(self, options: Any = None):  # noqa: ANN201 - see scara_control.metrics
+        """Shortcut for :func:`scara_control.metrics.compute_metrics(self, options)`."""
+        from scara_control.metrics import compute_metrics
 
-        return compute_metrics(self, **options)
+        return compute_metrics(self, options)
 
     def plot(self, kind: str = "overview", **options: Any):  # noqa: ANN201 - figures
         """Figures of this run (``matplotlib.figure.Figure``; never shown). See

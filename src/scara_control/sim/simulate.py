@@ -19,17 +19,19 @@ from typing import Any
 
 import numpy as np
 
-from scara_control._validation import check_finite, check_nonnegative, check_positive
+from scara_control._validation import check_finite
 from scara_control.control.controllers import CompiledController, ControlStep
 from scara_control.model.dynamics import DynamicsModel
 from scara_control.model.kinematics import check_joint_limits
 from scara_control.sim import _kernels as SK
+from scara_control.sim.options import INTEGRATORS, RECORD_BYTES_PER_SAMPLE, SimOptions
 from scara_control.sim.perturbations import Perturbations
 from scara_control.sim.result import Result
 
-__all__ = ["simulate", "INTEGRATORS", "BACKENDS", "SimulationError", "prepare"]
+__all__ = ["simulate", "SimOptions", "INTEGRATORS", "BACKENDS", "SimulationError", "prepare", "Prepared"]
 
-INTEGRATORS = {"euler": SK.INTEGRATOR_EULER, "rk4": SK.INTEGRATOR_RK4, "adaptive": -1}
+INTEGRATOR_CODES = {"euler": SK.INTEGRATOR_EULER, "rk4": SK.INTEGRATOR_RK4, "adaptive": -1}
+"""Kernel code of each of :data:`~scara_control.sim.options.INTEGRATORS` (-1: not compiled)."""
 BACKENDS = ("auto", "compiled", "python")
 
 
@@ -37,65 +39,87 @@ class SimulationError(ValueError):
     """The inputs of a simulation are inconsistent (e.g. control_dt not a multiple of dt)."""
 
 
-class _Prepared:
-    """Validated, array-form inputs shared by the single-run and batch simulators."""
+class Prepared:
+    """Validated, array-form inputs shared by the single-run and batch simulators: the options,
+    the control grid ``t_grid`` (``n`` samples, ``n_sub`` plant steps each), the reference on it,
+    and the joint-limit box ``qlo, qhi`` of the divergence check."""
 
-    __slots__ = ("n", "n_sub", "dt", "Tc", "t0", "t_grid", "ref_q", "ref_qd", "ref_qdd", "integrator",
-                 "qlo", "qhi", "u_bound", "limit_margin")
+    __slots__ = ("options", "n", "n_sub", "dt", "Tc", "t0", "t_grid", "ref_q", "ref_qd", "ref_qdd",
+                 "integrator", "qlo", "qhi", "u_bound")
 
 
-def prepare(plant: DynamicsModel, reference: Any, t_final: float, *, dt: float, control_dt: float | None,
-            integrator: str, t0: float, limit_margin: float | None, u_bound: float) -> _Prepared:
-    """Validate the timing options and evaluate the reference on the control grid."""
+def _duration(seconds: float) -> str:
+    for unit, size in (("h", 3600.0), ("min", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def prepare(plant: DynamicsModel, reference: Any, t_final: float, options: SimOptions, *,
+            record: bool = True) -> Prepared:
+    """Validate a run's size and evaluate the reference on the control grid.
+
+    Refuses, before allocating anything, a run that needs more than ``options.max_steps`` plant
+    steps or, when ``record``, more than ``options.max_record_bytes`` of recorded signals.
+    """
+    if not isinstance(options, SimOptions):
+        raise SimulationError(f"options must be a SimOptions, got {type(options).__name__}")
     if not isinstance(plant, DynamicsModel):
         raise SimulationError(
             f"plant must be a DynamicsModel (e.g. RigidBodyDynamics(robot)), got {type(plant).__name__}"
         )
     if not hasattr(reference, "evaluate"):
         raise SimulationError(f"reference must be a Trajectory (with evaluate(t)), got {type(reference).__name__}")
-    if integrator not in INTEGRATORS:
-        raise SimulationError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
-    pr = _Prepared()
-    pr.dt = check_positive("dt", dt)
-    pr.Tc = pr.dt if control_dt is None else check_positive("control_dt", control_dt)
-    pr.t0 = check_finite("t0", t0)
-    t_final = check_finite("t_final", t_final)
+    pr = Prepared()
+    pr.options = options
+    pr.dt, pr.Tc, pr.t0, pr.n_sub = options.dt, options.sample_period, options.t0, options.substeps
+    try:
+        t_final = check_finite("t_final", t_final)
+    except ValueError as exc:
+        raise SimulationError(str(exc)) from None
     if t_final <= pr.t0:
-        raise SimulationError(f"t_final ({t_final}) must be greater than t0 ({pr.t0})")
-    n_sub = round(pr.Tc / pr.dt)
-    if n_sub < 1 or abs(n_sub * pr.dt - pr.Tc) > 1e-9 * pr.Tc:
-        raise SimulationError(
-            f"control_dt ({pr.Tc:g} s) must be an integer multiple of dt ({pr.dt:g} s): the plant takes "
-            "whole integration steps between control samples"
-        )
-    pr.n_sub = int(n_sub)
-    pr.n = int(math.floor((t_final - pr.t0) / pr.Tc + 1e-9)) + 1
-    if pr.n < 2:
+        raise SimulationError(f"t_final ({t_final:g} s) must be greater than t0 ({pr.t0:g} s)")
+    n = options.n_samples(t_final)
+    if n < 2:
         raise SimulationError(f"t_final - t0 ({t_final - pr.t0:g} s) is shorter than one control period")
-    pr.t_grid = pr.t0 + np.arange(pr.n) * pr.Tc
+    steps = (n - 1) * pr.n_sub
+    if steps > options.max_steps:
+        raise SimulationError(
+            f"t_final = {t_final:g} s at dt = {pr.dt:g} s needs {steps:.3g} integration steps (about "
+            f"{_duration(steps * 0.5e-6)} at 0.5 us per step), more than max_steps = {options.max_steps:.3g}; "
+            "check t_final and dt, or raise max_steps"
+        )
+    if record and n * RECORD_BYTES_PER_SAMPLE > options.max_record_bytes:
+        need = n * RECORD_BYTES_PER_SAMPLE
+        raise SimulationError(
+            f"t_final = {t_final:g} s at control_dt = {pr.Tc:g} s records {n:.3g} samples ({need / 1024**3:.3g} GiB), "
+            f"more than max_record_bytes = {options.max_record_bytes / 1024**3:.3g} GiB; check t_final and "
+            "control_dt, or raise max_record_bytes"
+        )
+    pr.n = n
+    pr.t_grid = pr.t0 + np.arange(n) * pr.Tc
     sample = reference.evaluate(pr.t_grid)
     arrays = []
     for name, arr in zip(("q", "qd", "qdd"), sample, strict=True):
         arr = np.ascontiguousarray(arr, dtype=np.float64)
-        if arr.shape != (pr.n, 4):
-            raise SimulationError(f"reference {name} has shape {arr.shape}, expected ({pr.n}, 4)")
+        if arr.shape != (n, 4):
+            raise SimulationError(f"reference {name} has shape {arr.shape}, expected ({n}, 4)")
         if not np.all(np.isfinite(arr)):
             raise SimulationError(f"reference {name} contains NaN or inf")
         arrays.append(arr)
     pr.ref_q, pr.ref_qd, pr.ref_qdd = arrays
-    pr.integrator = integrator
+    pr.integrator = options.integrator
     lo, hi = plant.robot.limits
-    if limit_margin is None:
+    if options.limit_margin is None:
         pr.qlo, pr.qhi = np.full(4, -np.inf), np.full(4, np.inf)
     else:
-        m = check_nonnegative("limit_margin", limit_margin) * (hi - lo)
+        m = options.limit_margin * (hi - lo)
         pr.qlo, pr.qhi = lo - m, hi + m
-    pr.limit_margin = limit_margin
-    pr.u_bound = check_positive("u_bound", u_bound)
+    pr.u_bound = options.u_bound
     return pr
 
 
-def initial_state(plant: DynamicsModel, pr: _Prepared, q0: Any, qd0: Any) -> np.ndarray:
+def initial_state(plant: DynamicsModel, pr: Prepared, q0: Any, qd0: Any) -> np.ndarray:
     """``x0 = (q0, qd0)``; defaults: on the reference at t0. Rejects a start outside the limits."""
     x0 = np.empty(8)
     for name, val, default, sl in (("q0", q0, pr.ref_q[0], slice(0, 4)), ("qd0", qd0, pr.ref_qd[0], slice(4, 8))):
@@ -129,21 +153,14 @@ def simulate(
     reference: Any,
     t_final: float,
     *,
-    dt: float = 1e-4,
-    control_dt: float | None = None,
-    integrator: str = "rk4",
+    options: SimOptions | None = None,
     q0: Any = None,
     qd0: Any = None,
     perturbations: Perturbations | None = None,
-    t0: float = 0.0,
-    limit_margin: float | None = 0.25,
-    u_bound: float = 1e6,
-    rtol: float = 1e-10,
-    atol: float = 1e-12,
     backend: str = "auto",
     label: str | None = None,
 ) -> Result:
-    """Simulate ``plant`` under ``controller`` tracking ``reference`` from ``t0`` to ``t_final``.
+    """Simulate ``plant`` under ``controller`` tracking ``reference`` from ``options.t0`` to ``t_final``.
 
     Parameters
     ----------
@@ -155,22 +172,17 @@ def simulate(
         Evaluated once on the control grid (``reference.evaluate(t)`` -> q, qd, qdd).
     t_final : float
         End time in s; the last sample is the last control instant <= t_final.
-    dt : float
-        Plant integration step, s (fixed-step integrators; maximum step for "adaptive").
-    control_dt : float, optional
-        Controller sample period, an integer multiple of ``dt`` (default: ``dt``).
-    integrator : {"rk4", "euler", "adaptive"}
-        "adaptive" integrates each control interval with scipy's DOP853 (``rtol``, ``atol``).
+    options : SimOptions, optional
+        Integration step, control period, integrator, divergence limits (default: ``SimOptions()``,
+        dt = control_dt = 1e-4 s, RK4).
     q0, qd0 : array_like (4,), optional
         Initial state; default: on the reference at t0.
     perturbations : Perturbations, optional
         Friction, disturbances, sensor noise, actuator limits/delay.
-    limit_margin : float or None
-        Stop (status "diverged") when a joint leaves its range widened by this fraction of the
-        range on each side; None disables the check.
-    u_bound : float
-        Stop when a commanded |u| exceeds this bound.
     backend : {"auto", "compiled", "python"}
+        "auto" runs built-in controllers with a fixed-step integrator on the compiled loop.
+    label : str, optional
+        Name of the run in plots and tables (default: the controller's name).
 
     Returns
     -------
@@ -178,12 +190,13 @@ def simulate(
         Signals at the control instants and metadata; ``result.ok`` is False if the run diverged
         (the arrays then end at the last good sample).
     """
+    options = SimOptions() if options is None else options
     if backend not in BACKENDS:
         raise SimulationError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if not (hasattr(controller, "step") and hasattr(controller, "initial_state")):
         raise SimulationError(f"controller must have initial_state() and step(); got {type(controller).__name__}")
-    pr = prepare(plant, reference, t_final, dt=dt, control_dt=control_dt, integrator=integrator, t0=t0,
-                 limit_margin=limit_margin, u_bound=u_bound)
+    pr = prepare(plant, reference, t_final, options)
+    integrator = options.integrator
     x0 = initial_state(plant, pr, q0, qd0)
     if perturbations is not None and not isinstance(perturbations, Perturbations):
         raise SimulationError(f"perturbations must be a Perturbations object, got {type(perturbations).__name__}")
@@ -201,12 +214,12 @@ def simulate(
     status = np.zeros(3)
     wall = time.perf_counter()
     if use_compiled:
-        SK.run(plant.kind, plant.params, pert, INTEGRATORS[integrator], pr.dt, pr.n_sub, pr.Tc, pr.t0,
+        SK.run(plant.kind, plant.params, pert, INTEGRATOR_CODES[integrator], pr.dt, pr.n_sub, pr.Tc, pr.t0,
                *controller.pack(), pr.ref_q, pr.ref_qd, pr.ref_qdd, x0, controller.initial_state(),
                pr.qlo, pr.qhi, pr.u_bound, rec_t, rec["q"], rec["qd"], rec["u"], rec["s"], rec["k"],
                False, 0.0, np.zeros(4), np.zeros((1, 4)), status)
     else:
-        _python_loop(plant, controller, pr, x0, pert, rtol, atol, rec_t, rec, status)
+        _python_loop(plant, controller, pr, x0, pert, options.rtol, options.atol, rec_t, rec, status)
     wall = time.perf_counter() - wall
 
     code = int(status[0])
@@ -223,6 +236,7 @@ def simulate(
         "control_dt": pr.Tc,
         "integrator": integrator,
         "t0": pr.t0,
+        "options": options.to_dict(),
         "t_final": float(pr.t_grid[-1]),
         "q0": x0[:4].tolist(),
         "qd0": x0[4:].tolist(),
@@ -261,7 +275,7 @@ def _python_loop(plant, controller, pr, x0, pert, rtol, atol, rec_t, rec, status
     dnoise = np.zeros(4)
     stages = tuple(np.empty(4) for _ in range(5))
     delay = pert[SK.PT_DELAY] > 0
-    integ = INTEGRATORS[pr.integrator]
+    integ = INTEGRATOR_CODES[pr.integrator]
     SK.seed_noise(int(pert[SK.PT_SEED]))
     status[0], status[1], status[2] = SK.STATUS_OK, math.nan, 0
     for i in range(pr.n):

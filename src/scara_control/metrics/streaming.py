@@ -1,13 +1,14 @@
 """Streaming (one sample at a time) tracking and chattering metrics, as compiled kernels.
 
-The one implementation of the metrics of docs/metrics.md: the batch simulator updates them inside
-its loop (so 1000 runs need no stored time series) and :func:`scara_control.analysis.metrics`
+The one implementation of the metrics of docs/metrics.md: the simulators update them inside their
+loop (so 1000 runs need no stored time series) and :func:`scara_control.metrics.compute_metrics`
 feeds a recorded :class:`~scara_control.sim.result.Result` through the same kernels.
 
 Per joint, over the samples ``t_k`` (the control instants) with ``e = q_d - q``, ``ed``, ``s``
 and the applied torque ``u_k`` (held over ``[t_k, t_{k+1})``):
 
-* RMSE ``sqrt(mean e_k^2)``; max ``|e|`` over the run and over ``t >= t_ss``; same for ``ed``;
+* RMSE ``sqrt(mean e_k^2)``; max ``|e|`` over the run, the time of that peak, and max ``|e|``
+  over the steady window ``t >= t_ss``; same for ``ed`` (NaN when no sample lies in the window);
 * IAE, ISE, ITAE: trapezoidal integrals of ``|e|``, ``e^2``, ``t |e|``;
 * control energy ``sum u_k^2 (t_{k+1} - t_k)`` (exact for the zero-order-hold torque);
   RMS and peak ``|u|`` over the samples; total variation ``sum |u_k - u_{k-1}|`` and per second;
@@ -15,7 +16,11 @@ and the applied torque ``u_k`` (held over ``[t_k, t_{k+1})``):
 * reaching time: from ``t_0`` to the first sample after the last one with ``|s| > band``
   (0 if never outside, NaN if still outside at the end);
 * Lyapunov fraction: among samples with ``|s_{k-1}| > band``, the fraction with
-  ``V_k <= V_{k-1}`` (``V = s^2/2``) — eqs. 4.14-4.17 checked numerically.
+  ``V_k <= V_{k-1}`` (``V = s^2/2``) - eqs. 4.14-4.17 checked numerically.
+
+The one metric that needs the whole series, the high-frequency power fraction of the torque
+(:func:`hf_power_fraction`), is the last of :data:`METRIC_NAMES`; the kernels fill the first
+:data:`N_STREAMING`.
 """
 
 from __future__ import annotations
@@ -32,25 +37,46 @@ Lyapunov check; it must exceed the discrete-time chattering amplitude (~ Q contr
 DEFAULT_HF_CUTOFF = 25.0
 """Default cut-off (Hz) above which torque power counts as chattering."""
 
-# Finalised metric rows (N_METRICS, 4).
-(M_RMSE, M_MAX_E, M_MAX_E_SS, M_IAE, M_ISE, M_ITAE, M_RMSE_ED, M_MAX_ED, M_MAX_ED_SS, M_ENERGY, M_RMS_U,
- M_PEAK_U, M_TV, M_TV_PER_S, M_SWITCH_PER_S, M_MAX_S_SS, M_REACH_TIME, M_LYAP_FRACTION) = range(18)
-N_METRICS = 18
-
 METRIC_NAMES = (
-    "rmse", "max_abs_e", "max_abs_e_ss", "iae", "ise", "itae", "rmse_ed", "max_abs_ed", "max_abs_ed_ss",
-    "control_energy", "rms_u", "peak_abs_u", "tv", "tv_per_s", "s_switches_per_s", "max_abs_s_ss",
-    "reaching_time", "lyapunov_fraction",
+    "rmse", "max_abs_e", "t_max_abs_e", "max_abs_e_ss", "iae", "ise", "itae", "rmse_ed", "max_abs_ed",
+    "max_abs_ed_ss", "control_energy", "rms_u", "peak_abs_u", "tv", "tv_per_s", "s_switches_per_s",
+    "max_abs_s_ss", "reaching_time", "lyapunov_fraction", "hf_power_fraction",
 )
+"""Every metric, in the order of the rows of a metrics array (docs/metrics.md)."""
+N_METRICS = len(METRIC_NAMES)
+N_STREAMING = N_METRICS - 1
+"""Rows the streaming kernels fill (all but ``hf_power_fraction``)."""
+
+# Row of each metric (derived from METRIC_NAMES, so the two cannot disagree).
+M_RMSE = METRIC_NAMES.index("rmse")
+M_MAX_E = METRIC_NAMES.index("max_abs_e")
+M_T_MAX_E = METRIC_NAMES.index("t_max_abs_e")
+M_MAX_E_SS = METRIC_NAMES.index("max_abs_e_ss")
+M_IAE = METRIC_NAMES.index("iae")
+M_ISE = METRIC_NAMES.index("ise")
+M_ITAE = METRIC_NAMES.index("itae")
+M_RMSE_ED = METRIC_NAMES.index("rmse_ed")
+M_MAX_ED = METRIC_NAMES.index("max_abs_ed")
+M_MAX_ED_SS = METRIC_NAMES.index("max_abs_ed_ss")
+M_ENERGY = METRIC_NAMES.index("control_energy")
+M_RMS_U = METRIC_NAMES.index("rms_u")
+M_PEAK_U = METRIC_NAMES.index("peak_abs_u")
+M_TV = METRIC_NAMES.index("tv")
+M_TV_PER_S = METRIC_NAMES.index("tv_per_s")
+M_SWITCH_PER_S = METRIC_NAMES.index("s_switches_per_s")
+M_MAX_S_SS = METRIC_NAMES.index("max_abs_s_ss")
+M_REACH_TIME = METRIC_NAMES.index("reaching_time")
+M_LYAP_FRACTION = METRIC_NAMES.index("lyapunov_fraction")
+M_HF_FRACTION = METRIC_NAMES.index("hf_power_fraction")
 
 # Accumulator rows (N_ACC, 4).
 (A_SUM_E2, A_MAX_E, A_MAX_E_SS, A_IAE, A_ISE, A_ITAE, A_SUM_ED2, A_MAX_ED, A_MAX_ED_SS, A_ENERGY, A_SUM_U2,
  A_PEAK_U, A_TV, A_SWITCHES, A_MAX_S_SS, A_LAST_OUT, A_N_OUT, A_N_DEC, A_PREV_E, A_PREV_U, A_PREV_S,
- A_ANY_OUT, A_S_NAN) = range(23)
-N_ACC = 23
-# Scalars (N_SCALARS,): sample count, first and previous sample time.
-S_COUNT, S_T_FIRST, S_T_PREV = range(3)
-N_SCALARS = 3
+ A_ANY_OUT, A_S_NAN, A_T_MAX_E) = range(24)
+N_ACC = 24
+# Scalars (N_SCALARS,): sample count, first and previous sample time, samples in the steady window.
+S_COUNT, S_T_FIRST, S_T_PREV, S_COUNT_SS = range(4)
+N_SCALARS = 4
 
 
 @njit
@@ -90,7 +116,9 @@ def metrics_update(acc, sc, t, e, ed, s, u, t_ss, band):
         acc[A_SUM_E2, j] += ae * ae
         acc[A_SUM_ED2, j] += aed * aed
         acc[A_SUM_U2, j] += au * au
-        acc[A_MAX_E, j] = max(acc[A_MAX_E, j], ae)
+        if ae > acc[A_MAX_E, j] or n == 0.0:
+            acc[A_MAX_E, j] = ae
+            acc[A_T_MAX_E, j] = t
         acc[A_MAX_ED, j] = max(acc[A_MAX_ED, j], aed)
         acc[A_PEAK_U, j] = max(acc[A_PEAK_U, j], au)
         if t >= t_ss:
@@ -105,6 +133,8 @@ def metrics_update(acc, sc, t, e, ed, s, u, t_ss, band):
         acc[A_PREV_E, j] = e[j]
         acc[A_PREV_U, j] = u[j]
         acc[A_PREV_S, j] = sj
+    if t >= t_ss:
+        sc[S_COUNT_SS] += 1.0
     if n == 0.0:
         sc[S_T_FIRST] = t
     sc[S_T_PREV] = t
@@ -113,23 +143,25 @@ def metrics_update(acc, sc, t, e, ed, s, u, t_ss, band):
 
 @njit
 def metrics_finalize(acc, sc, out):
-    """Write the (N_METRICS, 4) metric values of the samples seen so far into ``out``."""
+    """Write the first N_STREAMING metric rows of the samples seen so far into ``out``."""
     n = sc[S_COUNT]
     duration = sc[S_T_PREV] - sc[S_T_FIRST]
     for j in range(4):
         if n == 0.0:
-            for m in range(N_METRICS):
+            for m in range(N_STREAMING):
                 out[m, j] = math.nan
             continue
         out[M_RMSE, j] = math.sqrt(acc[A_SUM_E2, j] / n)
         out[M_MAX_E, j] = acc[A_MAX_E, j]
-        out[M_MAX_E_SS, j] = acc[A_MAX_E_SS, j]
+        out[M_T_MAX_E, j] = acc[A_T_MAX_E, j]
+        steady = sc[S_COUNT_SS] > 0.0  # the steady window holds samples
+        out[M_MAX_E_SS, j] = acc[A_MAX_E_SS, j] if steady else math.nan
         out[M_IAE, j] = acc[A_IAE, j]
         out[M_ISE, j] = acc[A_ISE, j]
         out[M_ITAE, j] = acc[A_ITAE, j]
         out[M_RMSE_ED, j] = math.sqrt(acc[A_SUM_ED2, j] / n)
         out[M_MAX_ED, j] = acc[A_MAX_ED, j]
-        out[M_MAX_ED_SS, j] = acc[A_MAX_ED_SS, j]
+        out[M_MAX_ED_SS, j] = acc[A_MAX_ED_SS, j] if steady else math.nan
         out[M_ENERGY, j] = acc[A_ENERGY, j]
         out[M_RMS_U, j] = math.sqrt(acc[A_SUM_U2, j] / n)
         out[M_PEAK_U, j] = acc[A_PEAK_U, j]
@@ -142,7 +174,7 @@ def metrics_finalize(acc, sc, out):
             out[M_LYAP_FRACTION, j] = math.nan
             continue
         out[M_SWITCH_PER_S, j] = acc[A_SWITCHES, j] / duration if duration > 0 else math.nan
-        out[M_MAX_S_SS, j] = acc[A_MAX_S_SS, j]
+        out[M_MAX_S_SS, j] = acc[A_MAX_S_SS, j] if steady else math.nan
         if acc[A_ANY_OUT, j] == 0.0:
             out[M_REACH_TIME, j] = 0.0
         elif acc[A_LAST_OUT, j] >= sc[S_T_PREV]:

@@ -1,26 +1,32 @@
 """Per-joint tracking, effort and chattering metrics of a run (definitions: docs/metrics.md).
 
-All but one metric come from the streaming kernels in :mod:`scara_control.sim._metrics` (the
-same code the batch simulator runs inside its loop). The exception is the high-frequency power
+All but one metric come from the streaming kernels in :mod:`scara_control.metrics.streaming` (the
+same code the simulators run inside their loop). The exception is the high-frequency power
 fraction of the torque, which needs the whole series (Welch's method, :func:`scipy.signal.welch`).
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
+import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from scara_control._validation import check_nonnegative, check_positive, check_vector
+from scara_control.metrics import streaming as MK
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
-from scara_control.sim import _metrics as MK
 
 __all__ = [
     "Metrics",
+    "MetricOptions",
+    "METRIC_NAMES",
     "compute_metrics",
+    "metric_unit",
     "hf_power_fraction",
     "METRIC_INFO",
     "metrics_table",
@@ -38,6 +44,7 @@ hf_power_fraction = MK.hf_power_fraction
 METRIC_INFO: dict[str, tuple[str, str]] = {
     "rmse": ("{u}", "root-mean-square position error"),
     "max_abs_e": ("{u}", "max |e| over the run"),
+    "t_max_abs_e": ("s", "time of the max |e| over the run"),
     "max_abs_e_ss": ("{u}", "max |e| for t >= t_ss"),
     "iae": ("{u} s", "integral of |e|"),
     "ise": ("{u}^2 s", "integral of e^2"),
@@ -56,7 +63,62 @@ METRIC_INFO: dict[str, tuple[str, str]] = {
     "lyapunov_fraction": ("-", "fraction of out-of-band samples with V_k <= V_(k-1)"),
     "hf_power_fraction": ("-", "fraction of u's power above the cut-off frequency (Welch)"),
 }
-METRIC_NAMES = (*MK.METRIC_NAMES, "hf_power_fraction")
+METRIC_NAMES = MK.METRIC_NAMES
+if set(METRIC_INFO) != set(METRIC_NAMES):  # pragma: no cover - a development error
+    raise RuntimeError("METRIC_INFO and METRIC_NAMES disagree")
+
+
+class SteadyWindowWarning(UserWarning):
+    """The steady-state window of a metric computation holds no sample."""
+
+
+@dataclass(frozen=True)
+class MetricOptions:
+    """Options of the metrics (docs/metrics.md), one set of defaults for every caller.
+
+    Parameters
+    ----------
+    t_ss : float, optional
+        Start of the steady-state window, s (default: the middle of the run). The steady-state
+        metrics are NaN, with a :class:`SteadyWindowWarning`, when no sample lies at or after it.
+    band : float or 4 floats
+        Band on |s| for the reaching time and the Lyapunov fraction.
+    hf_cutoff : float
+        Cut-off frequency, Hz, of the high-frequency torque power fraction.
+    """
+
+    t_ss: float | None = None
+    band: float | tuple[float, ...] = DEFAULT_BAND
+    hf_cutoff: float = DEFAULT_HF_CUTOFF
+
+    def __post_init__(self) -> None:
+        if self.t_ss is not None:
+            object.__setattr__(self, "t_ss", check_nonnegative("t_ss", self.t_ss))
+        b = self.band
+        band = check_vector("band", b, positive=True)
+        object.__setattr__(self, "band", band[0] if np.ndim(b) == 0 else band)
+        object.__setattr__(self, "hf_cutoff", check_positive("hf_cutoff", self.hf_cutoff))
+
+    def window_start(self, t_first: float, t_last: float) -> float:
+        """``t_ss``, or the middle of a run from ``t_first`` to ``t_last`` when it is not set."""
+        return float(t_first + 0.5 * (t_last - t_first)) if self.t_ss is None else float(self.t_ss)
+
+    def band_vector(self) -> np.ndarray:
+        """The band as a (4,) array."""
+        return np.asarray(check_vector("band", self.band, positive=True))
+
+    def replace(self, **changes: Any) -> MetricOptions:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def check_steady_window(t_ss: float, t_last: float) -> None:
+    """Warn when the steady window ``t >= t_ss`` holds no sample of a run ending at ``t_last``."""
+    if t_ss > t_last + 1e-12 and math.isfinite(t_last):
+        warnings.warn(f"metrics: t_ss = {t_ss:g} s is after the last sample (t = {t_last:g} s); the steady-state "
+                      "metrics are NaN", SteadyWindowWarning, stacklevel=3)
 
 
 def metric_unit(name: str, joint: int) -> str:
@@ -87,35 +149,24 @@ class Metrics:
         return {f"{m}.{jn}": float(v[j]) for m, v in self.values.items() for j, jn in enumerate(JOINT_NAMES)}
 
 
-def compute_metrics(
-    result: Any,
-    *,
-    t_ss: float | None = None,
-    band: float | tuple[float, ...] = DEFAULT_BAND,
-    hf_cutoff: float = DEFAULT_HF_CUTOFF,
-) -> Metrics:
-    """Metrics of a :class:`~scara_control.sim.result.Result` (docs/metrics.md).
-
-    Parameters
-    ----------
-    t_ss : float, optional
-        Start of the steady-state window, s (default: the middle of the run).
-    band : float or 4 floats
-        Band on |s| for the reaching time and the Lyapunov fraction.
-    hf_cutoff : float
-        Cut-off frequency, Hz, of the high-frequency torque power fraction.
-    """
+def compute_metrics(result: Any, options: MetricOptions | None = None) -> Metrics:
+    """Metrics of a :class:`~scara_control.sim.result.Result` (docs/metrics.md), with the window,
+    band and cut-off of ``options`` (:class:`MetricOptions`; default: its defaults)."""
+    opts = MetricOptions() if options is None else options
+    if not isinstance(opts, MetricOptions):
+        raise ValueError(f"options must be a MetricOptions, got {type(opts).__name__}")
     t = np.ascontiguousarray(result.t, dtype=float)
     if t.shape[0] < 2:
         raise ValueError("a result needs at least 2 samples for metrics")
-    t_ss = float(t[0] + 0.5 * (t[-1] - t[0])) if t_ss is None else check_nonnegative("t_ss", t_ss)
-    band_v = np.asarray(check_vector("band", band, positive=True))
-    hf_cutoff = check_positive("hf_cutoff", hf_cutoff)
+    t_ss = opts.window_start(t[0], t[-1])
+    check_steady_window(t_ss, float(t[-1]))
+    band_v = opts.band_vector()
+    hf_cutoff = opts.hf_cutoff
     out = np.empty((MK.N_METRICS, 4))
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (result.e, result.ed, result.s, result.u)]
     MK.metrics_from_series(t, *arrays, t_ss, band_v, out)
-    values = {name: out[i].copy() for i, name in enumerate(MK.METRIC_NAMES)}
-    values["hf_power_fraction"] = hf_power_fraction(result.u, 1.0 / float(result.control_dt), hf_cutoff)
+    out[MK.M_HF_FRACTION] = hf_power_fraction(result.u, 1.0 / float(result.control_dt), hf_cutoff)
+    values = {name: out[i].copy() for i, name in enumerate(METRIC_NAMES)}
     conditions = {
         "label": result.label,
         "plant_model": result.meta.get("plant_model"),
