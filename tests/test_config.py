@@ -220,7 +220,8 @@ def test_overrides_change_the_built_objects():
     assert exp.robot.m4 == pytest.approx(Robot.thesis().m4 + 2.0)
     for c in exp.controllers:
         assert c.gravity is True
-        assert c.model == RigidBodyDynamics(exp.robot)  # "same" kind as the plant, the plant's robot
+        # "same" kind as the plant, the plant's robot without the payload (the real robot carries it)
+        assert c.model == RigidBodyDynamics(Robot.thesis())
     assert exp.controllers[1].Q == (30,) * 4
     assert exp.raw["plant"]["model"] == "rigid-body"
 
@@ -258,10 +259,14 @@ def test_model_error_scales_the_model_robot_only():
 
 
 def test_model_robot_overrides_the_plant_robot():
-    exp = load_config_text(BASE + "[controllers.model_robot]\npayload = 0.0\nm3 = 4.0\n[robot]\npayload = 2.0\n")
+    exp = load_config_text(BASE + "[controllers.model_robot]\nm3 = 4.0\n[robot]\npayload = 2.0\nm2 = 5.0\n")
     plant, model = exp.robot, exp.controllers[0].model.robot
     assert plant.m4 == pytest.approx(5.0) and plant.m3 == 3.0
     assert model.m4 == pytest.approx(3.0) and model.m3 == 4.0  # knows no payload, its own m3
+    assert model.m2 == plant.m2 == 5.0  # the plant's other [robot] keys
+    # A model may be told the payload (or a guess of it) in its own table.
+    exp = load_config_text(BASE + "[controllers.model_robot]\npayload = 1.5\n[robot]\npayload = 2.0\n")
+    assert exp.controllers[0].model.robot.m4 == pytest.approx(4.5)
     assert model.g == plant.g == 10.0
     # With its own preset, the model robot starts from that preset alone.
     exp = load_config_text(BASE + '[controllers.model_robot]\npreset = "default"\n[controllers.model_error]\ng = 0.1\n')

@@ -436,15 +436,22 @@ def _make_robot(ctx: _Ctx, spec: _RobotSpec, path: str) -> Robot:
 
 
 def _model_robot(ctx: _Ctx, plant_spec: _RobotSpec, plant_robot: Robot, csec: _Section) -> Robot:
-    """The robot of a controller's model: ``model_robot`` over the plant's, then ``model_error``."""
+    """The robot of a controller's model: the plant's ``[robot]`` without its payload (a payload is
+    what the real robot carries, unknown to the controller), or ``model_robot`` over it (which may
+    give the model a payload of its own), then ``model_error``."""
     robot = plant_robot
+    if plant_spec.payload:
+        nominal = _RobotSpec(plant_spec.preset, plant_spec.fields, {}, plant_spec.paths)
+        robot = _make_robot(ctx, nominal, "robot")
     data = csec.table("model_robot")
     if data is not None:
         own = _read_robot(ctx, data, csec.key("model_robot"))
-        if own.preset is None:  # keys not given are the plant's [robot] keys
+        if own.preset is None:  # keys not given are the plant's [robot] keys (but not its payload)
             inherited = dict.fromkeys(plant_spec.paths, csec.key("model_robot"))
-            own = _RobotSpec(plant_spec.preset, {**plant_spec.fields, **own.fields},
-                             {**plant_spec.payload, **own.payload}, {**inherited, **own.paths})
+            for key in plant_spec.payload:
+                inherited.pop(key, None)
+            own = _RobotSpec(plant_spec.preset, {**plant_spec.fields, **own.fields}, own.payload,
+                             {**inherited, **own.paths})
         robot = _make_robot(ctx, own, csec.key("model_robot"))
     data = csec.table("model_error")
     if data is not None:
