@@ -155,6 +155,14 @@ class CompiledController(Controller):
         """The arrays the compiled kernels read (do not modify them)."""
         return self._pack  # type: ignore[attr-defined]
 
+    def law_signature(self) -> tuple:
+        """What must be equal for two controllers to run in one batch: the control law (its codes:
+        law, surface, reaching law, model kind, compensation flags, defuzzifier) and the fuzzy rule
+        base's shape parameters. Gains, N, K1, K2 and the model's parameters may differ. Hashable."""
+        pk = self._pack  # type: ignore[attr-defined]
+        return tuple(tuple(np.asarray(getattr(pk, f)).ravel().tolist())
+                     for f in ("codes", "fz_centers", "fz_sigmas", "fz_peaks", "fz_grid", "fz_outmf"))
+
     def initial_state(self) -> np.ndarray:
         return np.zeros(CK.N_STATE)
 

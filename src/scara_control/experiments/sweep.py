@@ -539,9 +539,7 @@ def _column(values: list[Any], p: Parameter) -> Any:
 
 def _batch_signature(exp: Experiment, ctrl: Any) -> str:
     """Runs with equal signatures can share one ``simulate_batch`` call."""
-    pk = ctrl.pack()
-    law = [np.asarray(getattr(pk, f)).tolist() for f in ("codes", "fz_centers", "fz_sigmas", "fz_peaks", "fz_grid",
-                                                         "fz_outmf")]
+    law = ctrl.law_signature()
     lo, hi = exp.plant.robot.limits
     return json.dumps(plain_data([exp.t_final, exp.options.to_dict(), exp.raw.get("reference"), exp.metrics.to_dict(),
                                   exp.plant.name, np.asarray(lo).tolist(), np.asarray(hi).tolist(), law]),

@@ -155,12 +155,9 @@ def simulate_batch(
         if not isinstance(c, CompiledController):
             raise SimulationError(f"controller[{i}] must be a built-in controller for the batch path")
     ref_pack = ctrls[0].pack()
+    law = ctrls[0].law_signature()
     for i, c in enumerate(ctrls):
-        pk = c.pack()
-        same = np.array_equal(pk.codes, ref_pack.codes) and all(
-            np.array_equal(getattr(pk, f), getattr(ref_pack, f))
-            for f in ("fz_centers", "fz_sigmas", "fz_peaks", "fz_grid", "fz_outmf"))
-        if not same:
+        if c.law_signature() != law:
             raise SimulationError(
                 f"controller[{i}] ({c.name}) has a different control law or fuzzy rule base than controller[0] "
                 f"({ctrls[0].name}); run one batch per control law")
