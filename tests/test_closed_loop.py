@@ -17,10 +17,10 @@ from scara_control.control.controllers import (
     FuzzySMC,
     SuperTwistingSMC,
 )
-from scara_control.experiments.scenarios import thesis_scenario
 from scara_control.metrics import compute_metrics
 from scara_control.sim.simulate import simulate
 from scara_control.trajectory import Constant, JointSpaceTrajectory
+from scara_control.trajectory.thesis import thesis_scenario
 
 Q_C = (0.3, 0.6, 0.15, -0.2)
 E0 = np.array([0.05, -0.03, 0.01, 0.04])

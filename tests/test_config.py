@@ -28,7 +28,6 @@ from scara_control import (
     thesis_scenario,
 )
 from scara_control.cli import main
-from scara_control.experiments.commands import parse_overrides
 from scara_control.experiments.config import (
     EXAMPLE_CONFIG,
     PRESETS,
@@ -37,6 +36,7 @@ from scara_control.experiments.config import (
     load_config,
     load_config_text,
     load_preset,
+    parse_overrides,
 )
 from scara_control.experiments.run import run_experiment
 

@@ -14,8 +14,8 @@ mujoco = pytest.importorskip("mujoco")
 
 from scara_control import RigidBodyDynamics, Robot, SimOptions  # noqa: E402
 from scara_control.control.controllers import FuzzySMC  # noqa: E402
-from scara_control.experiments.scenarios import thesis_scenario  # noqa: E402
 from scara_control.sim.simulate import simulate  # noqa: E402
+from scara_control.trajectory.thesis import thesis_scenario  # noqa: E402
 
 
 def test_fsmc_drives_mujoco_like_our_simulator():

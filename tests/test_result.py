@@ -9,9 +9,9 @@ from matplotlib.figure import Figure
 from scara_control import RigidBodyDynamics, Robot, SimOptions
 from scara_control.analysis.plots import PLOT_KINDS, compare
 from scara_control.control.controllers import SMC, FuzzySMC
-from scara_control.experiments.scenarios import thesis_scenario
 from scara_control.sim.result import Result
 from scara_control.sim.simulate import simulate
+from scara_control.trajectory.thesis import thesis_scenario
 
 
 @pytest.fixture(scope="module")

@@ -20,10 +20,10 @@ from scara_control.control.controllers import (
     SuperTwistingSMC,
 )
 from scara_control.control.fuzzy import FuzzyGainScheduler
-from scara_control.experiments.scenarios import thesis_scenario
 from scara_control.sim.perturbations import Actuator, Disturbance, Friction, Perturbations, SensorNoise
 from scara_control.sim.simulate import SimulationError, simulate
 from scara_control.trajectory import Constant, JointSpaceTrajectory
+from scara_control.trajectory.thesis import thesis_scenario
 
 ALL = [
     lambda p: SMC.thesis(p),

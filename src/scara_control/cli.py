@@ -1,20 +1,29 @@
-"""The ``scara`` command line: argument parsing, dispatch, and the one-line error policy.
+"""The ``scara`` command line: every subcommand, argument parsing, and the one-line error policy.
 
-Every command is a function ``cmd_<name>(args) -> int`` registered in :func:`build_parser`.
+Each subcommand is two functions here: ``add_<name>_parser(subparsers)`` declares its arguments
+(with a description for ``--help``) and sets ``func`` to ``cmd_<name>(args) -> int``, which does
+the work. :data:`COMMANDS` lists the ``add_*_parser`` functions in the order ``scara --help``
+shows them; registering a new subcommand is writing its two functions and adding one line there.
+
 Bad input of any kind (arguments, config files, parameters, unreachable targets) ends with one
-line ``scara: error: ...`` on stderr and exit code 2, never a traceback.
+line ``scara: error: ...`` on stderr and exit code 2, never a traceback. Parsing and ``--help``
+import nothing heavy: each ``cmd_*`` imports what it needs when it runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "COMMANDS", "EXIT_USAGE", "EXIT_INTERRUPTED"]
 
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+DEFAULT_INIT_FILE = "experiment.toml"
+FIGURE_FORMATS = ("png", "svg", "pdf")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -23,6 +32,50 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         sys.stderr.write(f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
         raise SystemExit(EXIT_USAGE)
+
+
+# ============================================================================ argument types
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _add_set_option(p: argparse.ArgumentParser, example: str) -> None:
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help=f"change a config value before validation, e.g. {example} (repeatable; values are TOML, or "
+                        "bare strings)")
+
+
+# ============================================================================ reproduce
+def add_reproduce_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("reproduce", help="re-run the thesis's experiments; write the checked HTML report",
+                       description="Re-run the thesis's chapter 5 experiments on both plant models, check every "
+                                   "claim and write one self-contained HTML report with its figures and tables.")
+    p.add_argument("--out", default="scara-report", help="output folder (default: %(default)s)")
+    p.add_argument("--model", choices=("thesis", "rigid-body", "both"), default="both",
+                   help="plant model(s): the thesis's equations, rigid-body physics, or both (default)")
+    p.add_argument("--format", choices=FIGURE_FORMATS, default="png", help="figure format")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--animate", action="store_true", help="also write an animation of the FSMC run (GIF)")
+    p.add_argument("--t-final", type=_positive_float, default=None, metavar="SECONDS",
+                   help="shorten every run (quick check; default: the thesis's 4 s)")
+    p.set_defaults(func=cmd_reproduce)
+    return p
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -40,6 +93,107 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+# ============================================================================ simulate
+def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "simulate", help="run the experiments of a TOML config",
+        description="Run every controller of an experiment file (write one with 'scara init') and write result "
+                    "files, figures, metrics.csv, metrics.md and experiment.json.",
+    )
+    p.add_argument("config", metavar="CONFIG", help="experiment file (TOML)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output folder (default: the config's [output] dir, relative to the current directory)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    _add_set_option(p, "--set simulation.t_final=0.5, --set plant.model=rigid-body, "
+                       "--set 'controllers[*].gravity=true'")
+    p.set_defaults(func=cmd_simulate)
+    return p
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Run every controller of an experiment file; write results, figures and tables."""
+    from scara_control.experiments.config import load_config, parse_overrides
+    from scara_control.experiments.run import run_experiment
+
+    exp = load_config(args.config, overrides=parse_overrides(args.overrides))
+    run_experiment(exp, out_dir=args.out, quiet=args.quiet)
+    return 0
+
+
+# ============================================================================ init
+def add_init_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("init", help="write a commented example experiment file",
+                       description="Write the thesis FSMC experiment with every key commented.")
+    p.add_argument("--out", metavar="FILE", default=DEFAULT_INIT_FILE, help="file to write (default: %(default)s)")
+    p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    p.set_defaults(func=cmd_init)
+    return p
+
+
+def cmd_init(args: argparse.Namespace) -> int:
+    """Write the commented example experiment."""
+    from scara_control.experiments.config import EXAMPLE_CONFIG, ConfigError
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise ConfigError(f"{out} already exists; use --force to overwrite it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(EXAMPLE_CONFIG, encoding="utf-8")
+    print(f"wrote {out}; run it with: scara simulate {out}")
+    return 0
+
+
+# ============================================================================ sweep
+def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "sweep", help="run a Monte Carlo or grid sweep of an experiment (on Dask)",
+        description="Run every controller of an experiment file on every parameter set of its [sweep] table "
+                    "(docs/study_payload_and_disturbance.md). Chunks are written to DIR/chunks as they finish; "
+                    "at the end runs.parquet, summary.csv, summary.md, figures/ and report.html.",
+    )
+    p.add_argument("config", metavar="CONFIG", help="sweep config (TOML): an experiment plus a [sweep] table")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output folder (default: the config's [output] dir, relative to the current directory)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a local "
+                            "cluster on this machine)")
+    where.add_argument("--local", action="store_true", help="run in this process, without Dask (small sweeps, tests)")
+    p.add_argument("--workers", metavar="N", type=_positive_int, default=None,
+                   help="worker processes of the local Dask cluster (default: one per CPU)")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="continue the sweep in DIR: keep its valid chunks, run the others")
+    again.add_argument("--force", action="store_true", help="delete the chunks already in DIR and start over")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    _add_set_option(p, "--set sweep.samples=20, --set simulation.t_final=1.0 ([sweep] included)")
+    p.set_defaults(func=cmd_sweep)
+    return p
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run a Monte Carlo or grid sweep; write chunks as they finish, then tables, figures and a report."""
+    from scara_control.experiments.config import parse_overrides
+    from scara_control.experiments.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.config, overrides=parse_overrides(args.overrides))
+    run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, local=args.local, resume=args.resume,
+              force=args.force, quiet=args.quiet)
+    return 0
+
+
+# ============================================================================ animate
+def add_animate_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("animate", help="animate a saved run (.npz or .parquet) as GIF or MP4",
+                       description="Write an animation of a saved run: the arm from above and from the side, "
+                                   "with the reference and the path the tool took.")
+    p.add_argument("result", metavar="RESULT", help="a result file written by scara simulate/reproduce")
+    p.add_argument("--out", default=None, metavar="FILE", help="output .gif or .mp4 (default: RESULT.gif)")
+    p.add_argument("--fps", type=_positive_float, default=25.0, help="frames per second (default: 25)")
+    p.set_defaults(func=cmd_animate)
+    return p
+
+
 def cmd_animate(args: argparse.Namespace) -> int:
     """Animate a saved run (top and side views)."""
     from scara_control.analysis.animation import animate
@@ -52,12 +206,14 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
-    """Print FK/IK and dynamics of the thesis robot and write a plot of the arm."""
-    from scara_control.experiments.demo import run_demo
-
-    run_demo(Path(args.out), fmt=args.format)
-    return 0
+# ============================================================================ export
+def add_export_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("export", help="write the thesis robot as URDF or MJCF",
+                       description="Write the thesis robot as URDF or MJCF (MuJoCo) XML.")
+    p.add_argument("--format", choices=("urdf", "mjcf"), required=True)
+    p.add_argument("--out", required=True, metavar="FILE", help="file to write")
+    p.set_defaults(func=cmd_export)
+    return p
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -74,14 +230,36 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
+# ============================================================================ demo
+def add_demo_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("demo", help="FK/IK and dynamics of the thesis robot, and a plot",
+                       description="Print forward and inverse kinematics and both dynamics models of the thesis "
+                                   "robot at one configuration, and write a top-view plot of the arm.")
+    p.add_argument("--out", default="scara-demo", help="output folder (default: %(default)s)")
+    p.add_argument("--format", choices=FIGURE_FORMATS, default="png", help="figure format")
+    p.set_defaults(func=cmd_demo)
+    return p
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Print FK/IK and dynamics of the thesis robot and write a plot of the arm."""
+    from scara_control.experiments.demo import run_demo
+
+    run_demo(Path(args.out), fmt=args.format)
+    return 0
+
+
+# ============================================================================ the parser
+COMMANDS: tuple[Callable[[Any], argparse.ArgumentParser], ...] = (
+    add_reproduce_parser,
+    add_simulate_parser,
+    add_init_parser,
+    add_sweep_parser,
+    add_animate_parser,
+    add_export_parser,
+    add_demo_parser,
+)
+"""The subcommands, in the order of ``scara --help``: one ``add_<name>_parser`` each."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,39 +269,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"scara-control {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-
-    p = sub.add_parser("reproduce", help="re-run the thesis's experiments; write the checked HTML report")
-    p.add_argument("--out", default="scara-report", help="output folder (default: %(default)s)")
-    p.add_argument("--model", choices=("thesis", "rigid-body", "both"), default="both",
-                   help="plant model(s): the thesis's equations, rigid-body physics, or both (default)")
-    p.add_argument("--format", choices=("png", "svg", "pdf"), default="png", help="figure format")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--animate", action="store_true", help="also write an animation of the FSMC run (GIF)")
-    p.add_argument("--t-final", type=_positive_float, default=None, metavar="SECONDS",
-                   help="shorten every run (quick check; default: the thesis's 4 s)")
-    p.set_defaults(func=cmd_reproduce)
-
-    p = sub.add_parser("animate", help="animate a saved run (.npz or .parquet) as GIF or MP4")
-    p.add_argument("result", metavar="RESULT", help="a result file written by scara simulate/reproduce")
-    p.add_argument("--out", default=None, metavar="FILE", help="output .gif or .mp4 (default: RESULT.gif)")
-    p.add_argument("--fps", type=_positive_float, default=25.0, help="frames per second (default: 25)")
-    p.set_defaults(func=cmd_animate)
-
-    p = sub.add_parser("demo", help="FK/IK and dynamics of the thesis robot, and a plot")
-    p.add_argument("--out", default="scara-demo", help="output folder (default: %(default)s)")
-    p.add_argument("--format", choices=("png", "svg", "pdf"), default="png", help="figure format")
-    p.set_defaults(func=cmd_demo)
-
-    p = sub.add_parser("export", help="write the thesis robot as URDF or MJCF")
-    p.add_argument("--format", choices=("urdf", "mjcf"), required=True)
-    p.add_argument("--out", required=True, metavar="FILE", help="file to write")
-    p.set_defaults(func=cmd_export)
-
-    from scara_control.experiments import commands
-
-    commands.add_simulate_parser(sub)
-    commands.add_init_parser(sub)
-    commands.add_sweep_parser(sub)
+    for add in COMMANDS:
+        add(sub)
     return parser
 
 
@@ -139,7 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         sys.stderr.write("scara: interrupted\n")
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover
