@@ -98,11 +98,15 @@ def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "simulate", help="run the experiments of a TOML config",
         description="Run every controller of an experiment file (write one with 'scara init') and write result "
-                    "files, figures, metrics.csv, metrics.md and experiment.json.",
+                    "files, figures, metrics.csv, metrics.md and experiment.json into DIR, then name them. DIR is "
+                    "created when the runs are done; a DIR holding another experiment is refused without --force.",
     )
     p.add_argument("config", metavar="CONFIG", help="experiment file (TOML)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: the config's [output] dir, relative to the current directory)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the results of another experiment in DIR (its files are removed first)")
+    p.add_argument("--no-plots", action="store_true", help="draw no figures (the same as --set output.plots=[])")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     _add_set_option(p, "--set simulation.t_final=0.5, --set plant.model=rigid-body, "
                        "--set 'controllers[*].gravity=true'")
@@ -115,8 +119,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from scara_control.experiments.config import load_config, parse_overrides
     from scara_control.experiments.run import run_experiment
 
-    exp = load_config(args.config, overrides=parse_overrides(args.overrides))
-    run_experiment(exp, out_dir=args.out, quiet=args.quiet)
+    overrides = parse_overrides(args.overrides)
+    if args.no_plots:
+        overrides["output.plots"] = []
+    exp = load_config(args.config, overrides=overrides)
+    run_experiment(exp, out_dir=args.out, quiet=args.quiet, force=args.force)
     return 0
 
 
@@ -157,10 +164,13 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS", default=None,
                        help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a local "
-                            "cluster on this machine)")
+                            "cluster on this machine). Dask pickles: that scheduler and its workers run the code they "
+                            "are sent and are trusted; use only a cluster of your own")
     where.add_argument("--local", action="store_true", help="run in this process, without Dask (small sweeps, tests)")
     p.add_argument("--workers", metavar="N", type=_positive_int, default=None,
                    help="worker processes of the local Dask cluster (default: one per CPU)")
+    p.add_argument("--dashboard", action="store_true",
+                   help="serve the local cluster's Dask dashboard (on 127.0.0.1; default: none)")
     again = p.add_mutually_exclusive_group()
     again.add_argument("--resume", action="store_true",
                        help="continue the sweep in DIR: keep its valid chunks, run the others")
@@ -178,7 +188,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     sweep = load_sweep(args.config, overrides=parse_overrides(args.overrides))
     run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, local=args.local, resume=args.resume,
-              force=args.force, quiet=args.quiet)
+              force=args.force, quiet=args.quiet, dashboard=args.dashboard)
     return 0
 
 
@@ -207,26 +217,58 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 # ============================================================================ export
+_EXPORT_SUFFIXES = {".urdf": "urdf", ".mjcf": "mjcf", ".xml": None}
+"""File suffix -> export format (``.xml`` is either; then ``--format`` says which)."""
+
+
 def add_export_parser(sub: Any) -> argparse.ArgumentParser:
-    p = sub.add_parser("export", help="write the thesis robot as URDF or MJCF",
-                       description="Write the thesis robot as URDF or MJCF (MuJoCo) XML.")
-    p.add_argument("--format", choices=("urdf", "mjcf"), required=True)
-    p.add_argument("--out", required=True, metavar="FILE", help="file to write")
+    p = sub.add_parser("export", help="write a robot as URDF or MJCF (the thesis robot, or a config's)",
+                       description="Write the robot of CONFIG's [robot] table (default: the thesis robot, Table 4.1) "
+                                   "as URDF or MJCF (MuJoCo) XML. The format follows FILE's suffix (.urdf, .mjcf; "
+                                   ".xml needs --format); a --format that contradicts the suffix is refused. The file "
+                                   "states the robot's g in a comment: the thesis uses g = 10 m/s^2, not 9.81.")
+    p.add_argument("config", metavar="CONFIG", nargs="?", default=None,
+                   help="experiment file (TOML) whose [robot] to export (default: the thesis robot)")
+    p.add_argument("--format", choices=("urdf", "mjcf"), default=None, help="urdf or mjcf (default: from FILE)")
+    p.add_argument("--out", required=True, metavar="FILE", help="file to write (.urdf, .mjcf or .xml)")
+    _add_set_option(p, "--set robot.payload=1.5 (with CONFIG)")
     p.set_defaults(func=cmd_export)
     return p
 
 
+def export_format(out: Path, fmt: str | None) -> str:
+    """The format of ``scara export --out out [--format fmt]`` (see :func:`add_export_parser`)."""
+    from scara_control.experiments.config import ConfigError
+
+    suffix = out.suffix.lower()
+    implied = _EXPORT_SUFFIXES.get(suffix)
+    if fmt is None and implied is None:
+        raise ConfigError(f"cannot tell the format from {out.name!r}: name the file .urdf or .mjcf, or give --format")
+    if fmt is not None and suffix in _EXPORT_SUFFIXES and implied not in (None, fmt):
+        raise ConfigError(f"--format {fmt} does not match the file name {out.name!r} ({implied}); rename the file "
+                          "or leave out --format")
+    return fmt or implied  # type: ignore[return-value]
+
+
 def cmd_export(args: argparse.Namespace) -> int:
-    """Write the robot as URDF or MJCF."""
+    """Write a robot as URDF or MJCF."""
+    from scara_control.experiments.config import ConfigError, load_config, parse_overrides
     from scara_control.model.params import Robot
 
-    robot = Robot.thesis()
     out = Path(args.out)
-    if args.format == "urdf":
+    fmt = export_format(out, args.format)
+    if args.config is None:
+        if args.overrides:
+            raise ConfigError("--set needs a CONFIG to change")
+        robot, timestep, source = Robot.thesis(), None, "the thesis robot"
+    else:
+        exp = load_config(args.config, overrides=parse_overrides(args.overrides))
+        robot, timestep, source = exp.robot, exp.options.dt, f"the [robot] of {args.config}"
+    if fmt == "urdf":
         robot.to_urdf(out)
     else:
-        robot.to_mjcf(out)
-    print(f"wrote {out}")
+        robot.to_mjcf(out, **({} if timestep is None else {"timestep": timestep}))
+    print(f"wrote {out} ({fmt.upper()} of {source}, g = {robot.g:g} m/s^2)")
     return 0
 
 
@@ -275,7 +317,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``scara`` command; returns the exit code."""
+    """Entry point of the ``scara`` command; returns the exit code.
+
+    Ctrl-C ends a command with one line saying what was left and exit code 130. Called as the
+    process itself (``argv`` None: the ``scara`` script, ``python -m scara_control.cli``), an
+    interrupted command ends the process at once with ``os._exit``, not waiting for a computation
+    still running in a worker thread (see :mod:`scara_control.experiments.interrupt`).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -284,8 +332,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = str(exc) if not isinstance(exc, OSError) or not exc.filename else f"{exc.strerror}: {exc.filename}"
         sys.stderr.write(f"scara: error: {msg}\n")
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        sys.stderr.write("scara: interrupted\n")
+    except KeyboardInterrupt as exc:
+        sys.stderr.write(f"scara: interrupted{': ' + str(exc) if str(exc) else ''}\n")
+        if argv is None:
+            import os
+            import threading
+
+            if threading.active_count() > 1:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
 
 

@@ -25,6 +25,7 @@ An explicit ``duration`` is honoured as given.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -358,8 +359,9 @@ def animate(result: Any, path: str | Path, *, robot: Robot | None = None, fps: f
     Raises
     ------
     ValueError
-        For an unsupported suffix, ``.mp4`` without ffmpeg, an empty result, or a non-positive
-        ``fps``, ``duration`` or ``dpi``.
+        For an unsupported suffix, ``.mp4`` without ffmpeg, an empty result, a non-positive
+        ``fps``, ``duration`` or ``dpi``, or a ``path`` that cannot be written (checked before
+        rendering; the file appears only when complete).
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -374,9 +376,28 @@ def animate(result: Any, path: str | Path, *, robot: Robot | None = None, fps: f
         writer = FFMpegWriter(fps=fps)
     else:
         writer = _GifWriter(fps=fps)
-    scene = _Scene(result, _robot_of(result, robot), trail=trail, dpi=dpi, fast=True)
-    anim = FuncAnimation(scene.fig, scene.update, frames=[int(i) for i in idx], blit=False,
-                         cache_frame_data=False, repeat=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=writer, dpi=dpi)
+    robot = _robot_of(result, robot)
+    tmp = _writable(path)  # before any figure exists: a bad path is one error, not a matplotlib warning too
+    try:
+        scene = _Scene(result, robot, trail=trail, dpi=dpi, fast=True)
+        anim = FuncAnimation(scene.fig, scene.update, frames=[int(i) for i in idx], blit=False,
+                             cache_frame_data=False, repeat=False)
+        anim.save(tmp, writer=writer, dpi=dpi)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path
+
+
+def _writable(path: Path) -> Path:
+    """Create ``path``'s folder and a temporary file beside it (same suffix, which picks the
+    encoder), so that an unwritable destination fails before rendering, and an interrupted or
+    failed render leaves no half-written file at ``path``. Returns the temporary file."""
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "wb"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"cannot write {path}: {exc.strerror or exc}") from None
+    return tmp

@@ -39,7 +39,8 @@ velocity limits, which have no counterpart in :class:`Robot` and are written as 
 placeholder ``1e6`` (N m or N, rad/s or m/s) so that no consumer clips anything.
 
 Numbers are written with ``repr`` (shortest round-trip) precision, so the engines read exactly
-the float64 parameters of the :class:`Robot`.
+the float64 parameters of the :class:`Robot`. A comment at the top of each file states the
+robot's g (:func:`gravity_note`): the thesis uses g = 10 m/s^2, not a simulator's usual 9.81.
 """
 
 from __future__ import annotations
@@ -52,7 +53,8 @@ from typing import NamedTuple
 
 from scara_control.model.params import JOINT_NAMES, Robot
 
-__all__ = ["to_urdf", "to_mjcf", "MJCF_INTEGRATORS", "URDF_EFFORT_LIMIT", "URDF_VELOCITY_LIMIT"]
+__all__ = ["to_urdf", "to_mjcf", "gravity_note", "MJCF_INTEGRATORS", "THESIS_G", "URDF_EFFORT_LIMIT",
+           "URDF_VELOCITY_LIMIT"]
 
 MJCF_INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast", "discrete")
 """Values accepted for ``integrator`` by :func:`to_mjcf` (MuJoCo's ``<option integrator>``;
@@ -116,9 +118,23 @@ def _links(robot: Robot) -> list[_Link]:
     ]
 
 
-def _serialise(root: ET.Element) -> str:
+THESIS_G = 10.0
+"""The thesis's gravitational acceleration (Table 4.1), m/s^2: 10, not 9.81."""
+
+
+def gravity_note(robot: Robot, fmt: str) -> str:
+    """The comment at the top of an exported file: the robot's g, where the file carries it, and
+    the thesis's g = 10 m/s^2 (a simulator's default 9.81 would not match its dynamics)."""
+    where = ("URDF carries no gravity: set your simulator's gravity to match" if fmt == "URDF"
+             else "<option gravity> below carries it")
+    return (f" scara-control robot {robot.name!r}: its dynamics use g = {robot.g:g} m/s^2 along -z ({where}). "
+            f"The thesis uses g = {THESIS_G:g} m/s^2, not 9.81. ")
+
+
+def _serialise(root: ET.Element, note: str) -> str:
     ET.indent(root, space="  ")
-    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+    comment = ET.tostring(ET.Comment(note), encoding="unicode")
+    return '<?xml version="1.0"?>\n' + comment + "\n" + ET.tostring(root, encoding="unicode") + "\n"
 
 
 def _write(text: str, path: str | os.PathLike[str] | None, what: str) -> None:
@@ -202,7 +218,7 @@ def to_urdf(robot: Robot, path: str | os.PathLike[str] | None = None) -> str:
     ET.SubElement(tool_joint, "child", link="tool")
     ET.SubElement(tool_joint, "origin", xyz="0 0 0", rpy="0 0 0")
     ET.SubElement(root, "link", name="tool")
-    text = _serialise(root)
+    text = _serialise(root, gravity_note(robot, "URDF"))
     _write(text, path, "URDF")
     return text
 
@@ -312,6 +328,6 @@ def to_mjcf(
     actuator = ET.SubElement(root, "actuator")
     for jn in JOINT_NAMES:
         ET.SubElement(actuator, "motor", name=jn, joint=jn)
-    text = _serialise(root)
+    text = _serialise(root, gravity_note(robot, "MJCF"))
     _write(text, path, "MJCF")
     return text

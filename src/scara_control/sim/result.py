@@ -144,33 +144,69 @@ class Result:
 
     @classmethod
     def load(cls, path: str | Path) -> Result:
-        """Read a run written by :meth:`save`."""
+        """Read a run written by :meth:`save`. A file that is not one (truncated, another format,
+        missing signals) raises ``ValueError`` naming the file."""
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"no result file at {path}")
         if path.suffix == ".npz":
+            import zipfile
+            import zlib
+
+            if not zipfile.is_zipfile(path):
+                raise _not_a_result(path, "not a .npz archive, or truncated")
             try:
                 with np.load(path, allow_pickle=False) as z:
+                    missing = [n for n in ("t", *SIGNALS, "meta") if n not in z.files]
+                    if missing:
+                        raise _not_a_result(path, f"it has no {', '.join(missing)}")
                     arrays = {n: z[n] for n in ("t", *SIGNALS)}
                     meta = json.loads(str(z["meta"]))
-            except (KeyError, ValueError, OSError) as exc:
-                raise ValueError(f"{path} is not a scara-control result file ({exc})") from None
-            return cls(**arrays, meta=meta)
+            except json.JSONDecodeError:
+                raise _not_a_result(path, "its metadata is not JSON") from None
+            except ValueError:
+                raise
+            except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+                raise _not_a_result(path, str(exc)) from None
+            return cls._checked(path, arrays, meta)
         if path.suffix == ".parquet":
             try:
                 import pyarrow.parquet as pq
             except ImportError:  # pragma: no cover
                 raise ValueError("reading Parquet needs pyarrow: pip install 'scara-control[io]'") from None
-            table = pq.read_table(path)
+            try:
+                table = pq.read_table(path)
+            except (ValueError, OSError) as exc:  # pyarrow's ArrowInvalid / ArrowIOError
+                raise _not_a_result(path, str(exc)) from None
             raw = (table.schema.metadata or {}).get(b"scara_control.meta")
             if raw is None:
-                raise ValueError(f"{path} is not a scara-control result file (no metadata)")
+                raise _not_a_result(path, "no metadata")
             data = table.to_pydict()
-            arrays = {"t": np.asarray(data["t"])}
-            for name in SIGNALS:
-                arrays[name] = np.column_stack([np.asarray(data[f"{name}.{jn}"]) for jn in JOINT_NAMES])
-            return cls(**arrays, meta=json.loads(raw))
+            try:
+                arrays = {"t": np.asarray(data["t"])}
+                for name in SIGNALS:
+                    arrays[name] = np.column_stack([np.asarray(data[f"{name}.{jn}"]) for jn in JOINT_NAMES])
+            except KeyError as exc:
+                raise _not_a_result(path, f"no column {exc}") from None
+            return cls._checked(path, arrays, json.loads(raw))
         raise ValueError(f"unsupported result format {path.suffix!r}: use .npz or .parquet")
+
+    @classmethod
+    def _checked(cls, path: Path, arrays: dict[str, np.ndarray], meta: Any) -> Result:
+        """A loaded run, its shapes checked: ``t`` (n,), every signal (n, 4) of floats."""
+        n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
+        for name, a in arrays.items():
+            want = (n,) if name == "t" else (n, 4)
+            if n < 0 or a.shape != want or a.dtype.kind not in "fi":
+                raise _not_a_result(path, f"{name} has shape {a.shape} and dtype {a.dtype}, expected "
+                                          f"{want if n >= 0 else '(n,)'} numbers")
+        if not isinstance(meta, dict):
+            raise _not_a_result(path, "its metadata is not a table")
+        return cls(**arrays, meta=meta)
+
+
+def _not_a_result(path: Path, why: str) -> ValueError:
+    return ValueError(f"{path} is not a scara-control result file ({why})")
 
 
 def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:

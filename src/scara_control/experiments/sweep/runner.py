@@ -159,9 +159,8 @@ def run_sweep(sweep: Sweep, out_dir: str | Path | None = None, *, scheduler: str
                                  dashboard=dashboard, quiet=quiet)
         except KeyboardInterrupt:
             n = len(done) + written
-            sys.stderr.write(f"scara: sweep interrupted: {n} of {len(chunks)} chunks are in {out / CHUNK_DIR}; "
-                             f"continue with --resume\n")
-            raise
+            raise KeyboardInterrupt(f"sweep {sweep.name}: {n} of {len(chunks)} chunks are in {out / CHUNK_DIR}; "
+                                    "continue with --resume") from None
 
         from scara_control.experiments.sweep import report
 
@@ -196,10 +195,26 @@ class _progress:
         self._progress.__exit__(*exc)
 
 
+def _local_cluster(workers: int, dashboard: bool) -> Any:
+    """A Dask cluster of ``workers`` processes on loopback. Its scheduler and workers always open an
+    HTTP server (distributed has no switch for it); without ``dashboard`` it gets a free loopback
+    port (not 8787) and serves no routes at all, so nothing but the cluster's own ports listens."""
+    import dask
+    from distributed import LocalCluster
+
+    common = {"n_workers": workers, "threads_per_worker": 1, "processes": True, "host": "127.0.0.1",
+              "worker_dashboard_address": None, "silence_logs": logging.ERROR}
+    if dashboard:
+        return LocalCluster(dashboard_address="127.0.0.1:8787", **common)
+    with dask.config.set({"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}):
+        return LocalCluster(dashboard_address=None, scheduler_kwargs={"dashboard": False,
+                                                                      "dashboard_address": "127.0.0.1:0"}, **common)
+
+
 def _run_on_dask(sweep: Sweep, pending: list[Chunk], finished: Callable[[Chunk, Any], None], *,
                  scheduler: str | None, workers: int, dashboard: bool, quiet: bool) -> None:
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, as_completed
     except ImportError:  # pragma: no cover
         raise ConfigError("a Dask sweep needs dask[distributed]: pip install 'scara-control[sweep]' (or use --local)"
                           ) from None
@@ -210,9 +225,7 @@ def _run_on_dask(sweep: Sweep, pending: list[Chunk], finished: Callable[[Chunk, 
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0" if dashboard else None,
-                               worker_dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = _local_cluster(workers, dashboard)
         client = Client(cluster)
         if dashboard:
             sys.stderr.write(f"scara: Dask dashboard at {client.dashboard_link}\n")
