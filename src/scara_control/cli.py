@@ -216,6 +216,226 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+# ============================================================================ plot
+_FIGURE_SUFFIXES = tuple(f".{f}" for f in FIGURE_FORMATS)
+
+
+def _figure_targets(out: str | None, default_dir: Path, stem: str, fmt: str | None) -> tuple[Path, str, str]:
+    """``(folder, file stem, format)`` of figures asked for with ``--out`` (a folder, or a file
+    whose suffix gives the format) and ``--format``."""
+    from scara_control.experiments.config import ConfigError
+
+    if out is not None and Path(out).suffix.lower() in _FIGURE_SUFFIXES:
+        path = Path(out)
+        implied = path.suffix.lower()[1:]
+        if fmt is not None and fmt != implied:
+            raise ConfigError(f"--format {fmt} does not match the file name {path.name!r}; rename the file or leave "
+                              "out --format")
+        return path.parent, path.stem, implied
+    return (default_dir if out is None else Path(out)), stem, fmt or "png"
+
+
+def _save_figures(figures: list[tuple[str, Any]], folder: Path, fmt: str) -> list[Path]:
+    """Write ``(name, figure)`` pairs as ``folder/name.fmt`` (each file whole, then renamed)."""
+    import os
+
+    from scara_control.experiments.run import save_figure
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figures:
+        path = folder / f"{name}.{fmt}"
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+        try:
+            save_figure(fig, tmp, fmt)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        paths.append(path)
+    return paths
+
+
+def add_plot_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("plot", help="draw figures of a saved run (.npz or .parquet)",
+                       description="Draw figures of a run saved by scara simulate or reproduce: KIND is one of "
+                                   "overview, torque, sliding, position, position_error, velocity, velocity_error, "
+                                   "gain (repeatable; default overview). Figures are written as "
+                                   "<RESULT stem>_<kind>[_<n>].<format> beside RESULT, into --out DIR, or, with "
+                                   "--out FILE.png|svg|pdf, under that name.")
+    p.add_argument("result", metavar="RESULT", help="a result file written by scara simulate/reproduce")
+    p.add_argument("--kind", action="append", default=None, metavar="KIND",
+                   help="what to draw (repeatable; default: overview)")
+    p.add_argument("--out", default=None, metavar="DIR|FILE", help="output folder, or figure file")
+    p.add_argument("--format", choices=FIGURE_FORMATS, default=None, help="figure format (default: png, or FILE's)")
+    p.set_defaults(func=cmd_plot)
+    return p
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """Figures of one saved run."""
+    from scara_control.analysis.plots import PLOT_KINDS
+    from scara_control.experiments.config import ConfigError
+    from scara_control.experiments.config.schema import suggest
+    from scara_control.sim.result import Result
+
+    kinds = tuple(dict.fromkeys(args.kind or ["overview"]))
+    for kind in kinds:
+        if kind not in PLOT_KINDS:
+            raise ConfigError(f"--kind {kind!r} is not a plot kind{suggest(kind, PLOT_KINDS)}; choose from "
+                              f"{', '.join(PLOT_KINDS)}")
+    result = Result.load(args.result)
+    if len(result) < 2:
+        raise ConfigError(f"{args.result} holds {len(result)} sample(s): nothing to plot")
+    source = Path(args.result)
+    folder, stem, fmt = _figure_targets(args.out, source.parent, source.stem, args.format)
+    named_file = args.out is not None and Path(args.out).suffix.lower() in _FIGURE_SUFFIXES
+    figures = []
+    for kind in kinds:
+        figs = result.plot(kind)
+        figs = figs if isinstance(figs, list) else [figs]
+        base = stem if named_file and len(kinds) == 1 else f"{stem}_{kind}"
+        figures += [(base if len(figs) == 1 else f"{base}_{k}", f) for k, f in enumerate(figs, 1)]
+    paths = _save_figures(figures, folder, fmt)
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+# ============================================================================ compare
+COMPARE_SIGNALS = {"e": "position error e", "u": "control effort u", "ed": "velocity error ed",
+                   "s": "sliding variable s", "q": "position q", "k": "reaching gain k"}
+COMPARE_METRICS = ("rmse", "max_abs_e", "peak_abs_u", "tv_per_s")
+"""The metrics ``scara compare`` prints (its CSV and Markdown files hold every metric)."""
+
+
+def add_compare_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("compare", help="overlay saved runs and tabulate their metrics",
+                       description="Overlay two or more saved runs (.npz or .parquet): one figure per signal "
+                                   "(default: the position error e and the torque u), one panel per joint; print "
+                                   "their RMS and peak errors, peak torque and total variation, and write "
+                                   "compare_metrics.csv and compare_metrics.md with every metric (docs/metrics.md).")
+    p.add_argument("results", metavar="RESULT", nargs="+", help="result files written by scara simulate/reproduce")
+    p.add_argument("--signal", action="append", choices=tuple(COMPARE_SIGNALS), default=None,
+                   help="signal to overlay (repeatable; default: e and u)")
+    p.add_argument("--logy", action="store_true", help="plot |signal| on a log scale")
+    p.add_argument("--out", default=".", metavar="DIR", help="output folder (default: the current directory)")
+    p.add_argument("--format", choices=FIGURE_FORMATS, default="png", help="figure format")
+    p.set_defaults(func=cmd_compare)
+    return p
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Overlays of saved runs, with a metric table."""
+    import dataclasses
+
+    from scara_control.analysis.plots import compare
+    from scara_control.experiments.config import ConfigError
+    from scara_control.metrics import compute_metrics, metrics_table, table_to_csv, table_to_markdown
+    from scara_control.model.params import JOINT_NAMES
+    from scara_control.sim.result import Result
+
+    if len(args.results) < 2:
+        raise ConfigError("compare needs at least two result files (to see one run, use scara plot)")
+    results = [Result.load(path) for path in args.results]
+    for path, r in zip(args.results, results, strict=True):
+        if len(r) < 2:
+            raise ConfigError(f"{path} holds {len(r)} sample(s): nothing to compare")
+    labels = [r.label for r in results]
+    if len(set(labels)) < len(labels):  # the same controller from two experiments: name the files too
+        results = [dataclasses.replace(r, meta={**r.meta, "label": f"{r.label} ({path})"})
+                   for path, r in zip(args.results, results, strict=True)]
+    signals = tuple(dict.fromkeys(args.signal or ["e", "u"]))
+    plants = sorted({str(r.meta.get("plant_model", "?")) for r in results})
+    where = f"{plants[0]} plant" if len(plants) == 1 else f"plants: {', '.join(plants)}"
+    runs = ", ".join(r.label for r in results)
+    figures = [(f"compare_{sig}", compare(results, sig, logy=args.logy,
+                                          title=f"{COMPARE_SIGNALS[sig]} of {runs} ({where})"))
+               for sig in signals]
+    folder = Path(args.out)
+    paths = _save_figures(figures, folder, args.format)
+    metrics = {r.label: compute_metrics(r) for r in results}
+    rows = metrics_table(metrics)
+    for name, text in (("compare_metrics.csv", table_to_csv(rows)), ("compare_metrics.md", table_to_markdown(metrics))):
+        (folder / name).write_text(text, encoding="utf-8")
+        paths.append(folder / name)
+
+    width = max(len(label) for label in metrics)
+    print(f"{'run':<{width}}  {'metric':<11}" + "".join(f"{jn:>11}" for jn in JOINT_NAMES))
+    for m in COMPARE_METRICS:
+        for label, met in metrics.items():
+            print(f"{label:<{width}}  {m:<11}" + "".join(f"{v:>11.4g}" for v in met[m]))
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+# ============================================================================ presets
+def add_presets_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("presets", help="list the robot, controller, start and experiment presets with their values",
+                       description="Print what each preset name of a config stands for, as config tables you can "
+                                   "copy: the robots ([robot] preset), the controllers' gains ([[controllers]] "
+                                   "preset), the start modes ([initial] start) and the experiment presets that "
+                                   "scara reproduce runs.")
+    p.add_argument("sections", metavar="SECTION", nargs="*", default=[],
+                   help="robots, controllers, starts or experiments (default: all)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of TOML")
+    p.set_defaults(func=cmd_presets)
+    return p
+
+
+def _toml_table(header: str, values: dict[str, Any]) -> list[str]:
+    """``[header]`` and one ``key = value`` line per entry (values inline); sub-tables after it."""
+    from scara_control.experiments.config.schema import show
+
+    lines = [header]
+    subs = {k: v for k, v in values.items() if isinstance(v, dict)}
+    lines += [f"{k} = {show(v, None)}" for k, v in values.items() if k not in subs]
+    for k, v in subs.items():
+        lines += _toml_table(f"[{header.strip('[]')}.{k}]", v)
+    return lines
+
+
+def cmd_presets(args: argparse.Namespace) -> int:
+    """The presets and their values."""
+    import json
+
+    from scara_control.experiments.catalog import SECTIONS, preset_catalog
+    from scara_control.experiments.config import ConfigError
+    from scara_control.experiments.config.schema import suggest
+
+    for name in args.sections:
+        if name not in SECTIONS:
+            raise ConfigError(f"no preset section {name!r}{suggest(name, SECTIONS)}; choose from {', '.join(SECTIONS)}")
+    sections = tuple(s for s in SECTIONS if s in args.sections) if args.sections else SECTIONS
+    data = preset_catalog(sections)
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    out: list[str] = []
+    if "robots" in data:
+        out.append('# Robots: [robot] preset = "NAME"; any key below can be set in [robot] too.')
+        for r in data["robots"]:
+            values = {k: v for k, v in r.items() if k not in ("preset", "about")}
+            out += ["", f"# {r['about']}", *_toml_table("[robot]", {"preset": r["preset"], **values})]
+    if "controllers" in data:
+        out += ["", '# Controllers: [[controllers]] type = "TYPE", preset = "NAME"; any gain below can be set too.']
+        for c in data["controllers"]:
+            body = {k: v for k, v in c.items() if k != "name"}
+            out += ["", f"# {c['type']} preset {c['preset']!r} (named {c['name']!r})",
+                    *_toml_table("[[controllers]]", body)]
+    if "starts" in data:
+        out += ["", '# Starts: [initial] start = "MODE".']
+        for st in data["starts"]:
+            extra = f" = {st['offset']}" if "offset" in st else ""
+            out.append(f"start = {json.dumps(st['start']):<15} # {st['about']}{extra}")
+    if "experiments" in data:
+        out += ["", "# Experiments: load_preset(NAME) in Python; scara reproduce runs them."]
+        for e in data["experiments"]:
+            out.append(f"# {e['name']}: {', '.join(e['controllers'])} on the {e['plant']} plant ({e['robot']} robot); "
+                       f"reference {e['reference']}, start {e['start']}, t_final = {e['t_final']:g} s, dt = "
+                       f"{e['dt']:g} s, control_dt = {e['control_dt']:g} s. {e['about']}")
+    print("\n".join(out))
+    return 0
+
+
 # ============================================================================ export
 _EXPORT_SUFFIXES = {".urdf": "urdf", ".mjcf": "mjcf", ".xml": None}
 """File suffix -> export format (``.xml`` is either; then ``--format`` says which)."""
@@ -298,6 +518,9 @@ COMMANDS: tuple[Callable[[Any], argparse.ArgumentParser], ...] = (
     add_init_parser,
     add_sweep_parser,
     add_animate_parser,
+    add_plot_parser,
+    add_compare_parser,
+    add_presets_parser,
     add_export_parser,
     add_demo_parser,
 )

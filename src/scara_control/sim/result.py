@@ -90,12 +90,18 @@ class Result:
 
         return compute_metrics(self, options)
 
-    def plot(self, kind: str = "overview", **options: Any):  # noqa: ANN201 - figures
+    def plot(self, kind: str = "overview", *, others: Any = (), **options: Any):  # noqa: ANN201 - figures
         """Figures of this run (``matplotlib.figure.Figure``; never shown). See
-        :func:`scara_control.analysis.plots.plot_result` for the kinds."""
-        from scara_control.analysis.plots import plot_result
+        :func:`scara_control.analysis.plots.plot_result` for the kinds; ``kind="compare"``
+        overlays this run and the results ``others`` (:func:`~scara_control.analysis.plots.compare`,
+        e.g. ``signal="u"``)."""
+        from scara_control.analysis import plots
 
-        return plot_result(self, kind, **options)
+        if kind == "compare":
+            return plots.compare([self, *others], **options)
+        if others:
+            raise ValueError(f"others is for kind='compare', not {kind!r}")
+        return plots.plot_result(self, kind, **options)
 
     # ------------------------------------------------------------------ data
     def columns(self) -> dict[str, np.ndarray]:

@@ -35,8 +35,9 @@ REQUIRED = object()
 """Default of a :class:`Section` read that makes the key required."""
 
 
-def show(value: Any) -> str:
-    """A value as TOML would spell it, shortened (for error messages)."""
+def show(value: Any, limit: int | None = 60) -> str:
+    """A value as TOML would spell it (inline), shortened to ``limit`` characters (for error
+    messages; None: in full). A table is shown as ``a table``."""
     if isinstance(value, bool):
         text = "true" if value else "false"
     elif isinstance(value, str):
@@ -48,10 +49,10 @@ def show(value: Any) -> str:
     elif isinstance(value, dict):
         return "a table"
     elif isinstance(value, list):
-        text = "[" + ", ".join(show(v) for v in value) + "]"
+        text = "[" + ", ".join(show(v, limit) for v in value) + "]"
     else:
         text = str(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+    return text if limit is None or len(text) <= limit else text[:limit - 3] + "..."
 
 
 def suggest(word: str, choices: Any) -> str:
