@@ -1,0 +1,181 @@
+"""Interactive latency: start-up of the ``scara`` command and of the package, a short simulation
+end to end, the fixed cost of one ``simulate()`` call, and (optionally) ``scara reproduce``.
+
+Run: ``python benchmarks/bench_latency.py [--repeats N] [--reproduce] [--json FILE] [--breakdown]``.
+
+Every figure except ``simulate()`` is the median wall time of ``--repeats`` fresh processes (each
+started with ``subprocess``, timed from the parent, so interpreter start-up is included), measured
+in one run beside ``python -c "import numpy"``, the unit of the "x numpy" column:
+
+* ``import numpy``: ``python -c "import numpy"``;
+* ``scara --version``: the installed console script;
+* ``import scara_control``: ``python -c "import scara_control"``;
+* ``scara simulate`` (warm): a 0.1 s thesis FSMC run with ``--no-plots --quiet`` (and without
+  ``--quiet``: the progress bar and summary table), its numba caches filled by an untimed run first;
+* ``simulate()`` fixed cost: in one process, after a warm-up, the median of ``--calls`` calls of
+  ``simulate(plant, FSMC, thesis_reference(), 0.001)`` (11 control samples);
+* ``scara reproduce`` (with ``--reproduce``): cold (``NUMBA_CACHE_DIR`` a new, empty folder: every
+  kernel compiled, as on a fresh install) and then warm (the same folder, filled), each once, with
+  ``--quiet`` into a temporary folder.
+
+``--breakdown`` adds the largest cumulative imports of the warm ``scara simulate`` (``python -X
+importtime``): what the remaining start-up is spent on. The CPU model (``lscpu``) and the load
+average are printed with the table; the machine is shared, so compare ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+FSMC_SHORT = """\
+name = "latency"
+[[controllers]]
+type = "FSMC"
+preset = "thesis"
+[simulation]
+t_final = 0.1
+[output]
+plots = []
+"""
+
+_SIMULATE_OVERHEAD = r"""
+import json, sys, time, statistics
+from scara_control import FuzzySMC, ThesisDynamics, Robot, simulate, thesis_reference
+plant = ThesisDynamics(Robot.thesis())
+ctrl = FuzzySMC.thesis(plant)
+ref = thesis_reference()
+for _ in range(20):
+    simulate(plant, ctrl, ref, 0.001)
+times = []
+for _ in range(int(sys.argv[1])):
+    t = time.perf_counter()
+    simulate(plant, ctrl, ref, 0.001)
+    times.append(time.perf_counter() - t)
+print(json.dumps({"median_s": statistics.median(times), "min_s": min(times)}))
+"""
+
+
+def cpu_model() -> str:
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+        m = re.search(r"Model name:\s*(.+)", out)
+        if m:
+            return m.group(1).strip()
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return platform.processor() or "unknown"
+
+
+def load_average() -> str:
+    try:
+        return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:  # pragma: no cover
+        return "unknown"
+
+
+def scara_command() -> list[str]:
+    script = Path(sys.executable).with_name("scara")
+    return [str(script)] if script.is_file() else [sys.executable, "-m", "scara_control.cli"]
+
+
+def wall(cmd: list[str], *, env: dict[str, str] | None = None, cwd: str | None = None) -> float:
+    t = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=cwd)
+    elapsed = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
+    return elapsed
+
+
+def median_wall(cmd: list[str], repeats: int, **kw) -> float:
+    return statistics.median(wall(cmd, **kw) for _ in range(repeats))
+
+
+def import_breakdown(cmd: list[str], top: int = 12) -> list[tuple[str, float]]:
+    """The ``top`` largest top-level cumulative imports (s) of ``cmd`` run under ``-X importtime``."""
+    proc = subprocess.run([sys.executable, "-X", "importtime", *cmd], capture_output=True, text=True)
+    rows = []
+    for line in proc.stderr.splitlines():
+        m = re.match(r"import time:\s+\d+ \|\s+(\d+) \|( *)(\S+)", line)
+        if m and not m.group(2):  # imports made by the program itself (each with what it pulled in)
+            rows.append((m.group(3), int(m.group(1)) / 1e6))
+    return sorted(rows, key=lambda r: -r[1])[:top]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=7, help="fresh processes per figure (default 7)")
+    ap.add_argument("--calls", type=int, default=2000, help="simulate() calls for its fixed cost (default 2000)")
+    ap.add_argument("--reproduce", action="store_true", help="also time scara reproduce, cold and warm (minutes)")
+    ap.add_argument("--breakdown", action="store_true", help="list the largest imports of scara simulate")
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
+    args = ap.parse_args()
+
+    scara = scara_command()
+    py = sys.executable
+    rows: list[tuple[str, float, str]] = []  # (what, seconds, how)
+    with tempfile.TemporaryDirectory(prefix="scara-latency-") as tmp:
+        cfg = Path(tmp) / "short.toml"
+        cfg.write_text(FSMC_SHORT)
+        sim = [*scara, "simulate", str(cfg), "--out", str(Path(tmp) / "out"), "--no-plots"]
+        wall([*sim, "--quiet"])  # fill the numba caches (and check the command works)
+
+        numpy_s = median_wall([py, "-c", "import numpy"], args.repeats)
+        rows.append(('python -c "import numpy"', numpy_s, "unit"))
+        rows.append(("scara --version", median_wall([*scara, "--version"], args.repeats), ""))
+        rows.append(('python -c "import scara_control"', median_wall([py, "-c", "import scara_control"],
+                                                                     args.repeats), ""))
+        rows.append(("scara simulate, 0.1 s FSMC, --no-plots --quiet (warm)",
+                     median_wall([*sim, "--quiet"], args.repeats), ""))
+        rows.append(("scara simulate, 0.1 s FSMC, --no-plots (warm, progress bar and table)",
+                     median_wall(sim, args.repeats), ""))
+        proc = subprocess.run([py, "-c", _SIMULATE_OVERHEAD, str(args.calls)], capture_output=True, text=True,
+                              check=True)
+        overhead = json.loads(proc.stdout)
+        rows.append(("simulate() fixed cost, t_final = 0.001 s (in-process, median of calls)",
+                     overhead["median_s"], f"min {overhead['min_s'] * 1e6:.0f} us"))
+        breakdown = import_breakdown([*sim[1:], "--quiet"] if scara[0] == py else
+                                     ["-m", "scara_control.cli", *sim[1:], "--quiet"]) if args.breakdown else []
+        if args.reproduce:
+            cache = Path(tmp) / "numba-cache"
+            cache.mkdir()
+            env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+            rep = [*scara, "reproduce", "--quiet", "--out", str(Path(tmp) / "report")]
+            rows.append(("scara reproduce, cold (empty numba cache)", wall(rep, env=env), "once"))
+            shutil.rmtree(Path(tmp) / "report")
+            rows.append(("scara reproduce, warm (cache filled)", wall(rep, env=env), "once"))
+
+    print(f"CPU: {cpu_model()}; load average {load_average()}; Python {platform.python_version()}; "
+          f"{args.repeats} fresh processes per figure")
+    print()
+    print("| what | median | x import numpy | note |")
+    print("|---|---:|---:|---|")
+    out = []
+    for what, seconds, how in rows:
+        shown = f"{seconds * 1e6:.0f} us" if seconds < 0.01 else f"{seconds:.3f} s"
+        print(f"| {what} | {shown} | {seconds / numpy_s:.2f} | {how} |")
+        out.append({"what": what, "seconds": seconds, "x_numpy": seconds / numpy_s, "note": how})
+    if breakdown:
+        print()
+        print("Largest imports of the warm scara simulate (cumulative, python -X importtime):")
+        print()
+        for name, seconds in breakdown:
+            print(f"* {name}: {seconds:.3f} s")
+    if args.json:
+        args.json.write_text(json.dumps({"cpu": cpu_model(), "load": load_average(), "rows": out,
+                                         "breakdown": breakdown}, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
