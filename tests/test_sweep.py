@@ -317,3 +317,120 @@ def test_cli_bad_config_is_one_line_and_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["sweep", str(good), "--local", "--scheduler", "tcp://127.0.0.1:1"])
     assert exc.value.code == 2
+
+
+# ---------------------------------------------------------------------------------------- sampling
+def _sampling_sweep(sampler: str, samples: int, seed: int = 3, extra: str = ""):
+    text = BASE.format(t_final=0.05, dt=1e-4) + f"""
+[sweep]
+samples = {samples}
+seed = {seed}
+sampler = "{sampler}"
+[[sweep.parameters]]
+key = "robot.payload"
+distribution = "uniform"
+low = 0.0
+high = 2.0
+[[sweep.parameters]]
+key = "perturbations.disturbance.amplitude"
+distribution = "uniform"
+low = 0.0
+high = 1.0
+""" + extra
+    return load_sweep_text(text, check_samples=False)
+
+
+def _column_of(sweep, key):
+    return np.array([sweep.sample_values(i)[key] for i in range(sweep.n_samples)])
+
+
+def test_sobol_is_the_default_and_fills_the_space():
+    text = _mc(samples=16)
+    sweep = load_sweep_text(text, check_samples=False)
+    assert sweep.spec.sampler == "sobol" and sweep.manifest()["sampler"] == "sobol"
+    s = _sampling_sweep("sobol", 16)
+    u = np.column_stack([_column_of(s, "robot.payload") / 2.0, _column_of(s, "perturbations.disturbance.amplitude")])
+    # The first 2^m points of a (scrambled) Sobol' sequence are a (0, m, 2)-net in its first two
+    # dimensions: every elementary box of area 1/16 holds exactly one point. In 1-D, one per 1/16
+    # bin; in 2-D, one per cell of the 4 x 4 grid (and of the 2 x 8 and 8 x 2 grids).
+    for bx, by in ((16, 1), (1, 16), (4, 4), (2, 8), (8, 2)):
+        cells = np.floor(u[:, 0] * bx).astype(int) * by + np.floor(u[:, 1] * by).astype(int)
+        assert sorted(cells) == list(range(16)), (bx, by)
+    # i.i.d. draws do not (with these seeds, several payload bins of 1/16 are empty or doubled).
+    r = _sampling_sweep("random", 16)
+    assert len(set(np.floor(_column_of(r, "robot.payload") / 2.0 * 16).astype(int))) < 16
+
+
+def test_latin_hypercube_stratifies_each_parameter_for_any_n():
+    s = _sampling_sweep("lhs", 10)
+    for key, high in (("robot.payload", 2.0), ("perturbations.disturbance.amplitude", 1.0)):
+        bins = np.floor(_column_of(s, key) / high * 10).astype(int)
+        assert sorted(bins) == list(range(10)), key
+
+
+def test_same_seed_same_samples_in_another_process_and_other_seeds_differ():
+    for sampler in ("sobol", "lhs", "random"):
+        a = _sampling_sweep(sampler, 12)
+        values = [a.sample_values(i) for i in range(12)]
+        code = (f"import json; from tests.test_sweep import _sampling_sweep; s = _sampling_sweep({sampler!r}, 12); "
+                "print(json.dumps([s.sample_values(i) for i in range(12)]))")
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              cwd=Path(__file__).resolve().parents[1], check=True)
+        assert values == [dict(v) for v in __import__("json").loads(proc.stdout)], sampler
+        other = _sampling_sweep(sampler, 12, seed=4)
+        assert values != [other.sample_values(i) for i in range(12)], sampler
+
+
+def test_random_sampler_draws_each_sample_from_its_own_stream():
+    s = _sampling_sweep("random", 5)
+    for i in range(5):
+        rng = np.random.default_rng([3, i, 0])  # the documented stream of sample i
+        want = {"robot.payload": rng.uniform(0.0, 2.0), "perturbations.disturbance.amplitude": rng.uniform(0.0, 1.0)}
+        assert s.sample_values(i) == want
+
+
+def test_distributions_map_through_their_inverse_cdf():
+    from scipy import stats
+
+    extra = """[[sweep.parameters]]
+key = "perturbations.sensor.q_std"
+distribution = "loguniform"
+low = 1e-6
+high = 1e-4
+[[sweep.parameters]]
+key = "controllers[*].model_error.m2"
+distribution = "normal"
+mean = 0.1
+std = 0.05
+[[sweep.parameters]]
+key = "plant.model"
+distribution = "choice"
+values = ["rigid-body", "thesis"]
+"""
+    for sampler in ("sobol", "lhs"):
+        s = _sampling_sweep(sampler, 32, extra=extra)
+        # Each parameter's CDF values are stratified: one sample per 1/32 of probability.
+        log_u = (np.log(_column_of(s, "perturbations.sensor.q_std")) - np.log(1e-6)) / (np.log(1e-4) - np.log(1e-6))
+        normal_u = stats.norm.cdf(_column_of(s, "controllers[*].model_error.m2"), loc=0.1, scale=0.05)
+        for u in (log_u, normal_u):
+            assert sorted(np.floor(u * 32).astype(int)) == list(range(32)), sampler
+        models = list(_column_of(s, "plant.model"))
+        assert models.count("thesis") == models.count("rigid-body") == 16, sampler  # exactly balanced
+
+
+def test_sampler_errors_name_the_key():
+    with pytest.raises(ConfigError, match=r"sweep.sampler: expected one of \"sobol\", \"lhs\", \"random\", got "
+                                          r"\"sobel\" \(did you mean 'sobol'\?\)"):
+        load_sweep_text(_mc().replace('mode = "monte-carlo"', 'mode = "monte-carlo"\nsampler = "sobel"'), "s.toml")
+    grid = BASE.format(t_final=0.05, dt=1e-4) + ('[sweep]\nmode = "grid"\nsampler = "lhs"\n[[sweep.parameters]]\n'
+                                                 'key = "robot.payload"\nvalues = [0.0, 1.0]\n')
+    with pytest.raises(ConfigError, match=r"sweep.sampler: only for mode = \"monte-carlo\""):
+        load_sweep_text(grid, "s.toml")
+
+
+def test_resuming_with_another_sampler_is_refused(tmp_path):
+    cfg = _write(tmp_path, _mc())
+    out = tmp_path / "out"
+    run_sweep(load_sweep(cfg), out, local=True, quiet=True)
+    with pytest.raises(ConfigError, match=r"different sweep: sweep.sampler is absent there and \"random\" here"):
+        run_sweep(load_sweep(cfg, overrides={"sweep.sampler": "random"}), out, local=True, resume=True, quiet=True)
