@@ -70,3 +70,27 @@ def test_readme_python_api_example_runs(tmp_path, monkeypatch):
     exec(compile(block.group(1), "README.md", "exec"), scope)  # noqa: S102 - our own documentation
     assert scope["result"].ok
     assert scope["m"]["max_abs_e"].shape == (4,)
+
+
+def test_readme_config_block_is_a_valid_config():
+    from scara_control.experiments.config import load_config_text
+
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"## Config files\s+```toml\n(.*?)```", readme, re.S)
+    assert block, "README has no Config files block"
+    exp = load_config_text(block.group(1), "README.md", overrides={"simulation.t_final": 0.01})
+    assert exp.name == "fsmc-payload" and exp.robot.m4 == pytest.approx(3.0 + 1.5)
+    assert exp.controllers[0].model.robot.m4 == 3.0  # the payload is unknown to the controller's model
+    assert exp.output["plots"] == ("overview", "compare")
+
+
+def test_documented_run_limits_are_the_defaults():
+    from scara_control.experiments.config import EXAMPLE_CONFIG
+    from scara_control.sim.options import RECORD_BYTES_PER_SAMPLE, SimOptions
+
+    opts = SimOptions()
+    assert (opts.max_steps, opts.max_record_bytes) == (10**8, 2 * 1024**3)
+    assert "more than 1e8 steps" in EXAMPLE_CONFIG and "2 GiB" in EXAMPLE_CONFIG
+    assert f"{RECORD_BYTES_PER_SAMPLE} bytes per control" in EXAMPLE_CONFIG
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert "more than 1e8 integration steps or 2 GiB of recorded signals" in readme

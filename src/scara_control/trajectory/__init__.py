@@ -11,7 +11,8 @@
 ((4,), (3, 4))
 
 Modules: :mod:`.base` (interfaces), :mod:`.profiles` (scalar profiles), :mod:`.task_space`
-(task-to-joint mapping, ``task_jacobian_dot``), :mod:`.cartesian` (line, circle).
+(task-to-joint mapping, ``task_jacobian_dot``), :mod:`.cartesian` (line, circle), :mod:`.thesis`
+(the thesis's reference and scenario).
 """
 
 from scara_control.trajectory.base import (
@@ -29,9 +30,11 @@ from scara_control.trajectory.task_space import (
     TaskSample,
     task_jacobian_dot,
 )
+from scara_control.trajectory.thesis import THESIS_OFFSET, Scenario, thesis_reference, thesis_scenario
 
 __all__ = [
     "SINGULARITY_MARGIN",
+    "THESIS_OFFSET",
     "CartesianCircle",
     "CartesianLine",
     "CartesianTrajectory",
@@ -41,6 +44,7 @@ __all__ = [
     "Profile",
     "ProfileSample",
     "Quintic",
+    "Scenario",
     "Sinusoid",
     "SmoothRamp",
     "TaskSample",
@@ -48,4 +52,6 @@ __all__ = [
     "TrajectorySample",
     "ViaPoints",
     "task_jacobian_dot",
+    "thesis_reference",
+    "thesis_scenario",
 ]
