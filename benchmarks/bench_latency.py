@@ -107,7 +107,7 @@ def import_breakdown(cmd: list[str], top: int = 12) -> list[tuple[str, float]]:
     proc = subprocess.run([sys.executable, "-X", "importtime", *cmd], capture_output=True, text=True)
     rows = []
     for line in proc.stderr.splitlines():
-        m = re.match(r"import time:\s+\d+ \|\s+(\d+) \|( *)(\S+)", line)
+        m = re.match(r"import time:\s+\d+ \|\s+(\d+) \| ( *)(\S+)", line)
         if m and not m.group(2):  # imports made by the program itself (each with what it pulled in)
             rows.append((m.group(3), int(m.group(1)) / 1e6))
     return sorted(rows, key=lambda r: -r[1])[:top]

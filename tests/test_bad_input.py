@@ -135,6 +135,28 @@ high = 2.0
     assert not list((out / "chunks").glob(".*.tmp")) and not (out / "sweep.lock").exists()
 
 
+def test_ctrl_c_stops_a_dask_sweep_and_its_workers(tmp_path):
+    pytest.importorskip("distributed")
+    psutil = pytest.importorskip("psutil")
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(SWEEP.replace("samples = 24", "samples = 240"))  # 80 chunks: still running at the signal
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "scara_control.cli", "sweep", str(cfg), "--out", str(out),
+                             "--workers", "2", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    workers: list = []
+
+    def ready() -> bool:
+        if not any((out / "chunks").glob("chunk-*.parquet")):
+            return False
+        workers[:] = psutil.Process(proc.pid).children(recursive=True)
+        return True
+
+    elapsed, err = _interrupt(proc, ready)
+    assert proc.returncode == 130 and elapsed < 2.0, (elapsed, err)
+    assert err.strip().splitlines()[-1].endswith("continue with --resume")
+    assert workers and not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE]
+
+
 # ---------------------------------------------------------------------------------------- result files
 def test_a_truncated_or_garbage_result_file_is_one_line(tmp_path, short, capsys):
     assert main(["simulate", str(short), "--out", str(tmp_path / "run"), "--quiet"]) == 0

@@ -231,6 +231,7 @@ def _run_on_dask(sweep: Sweep, pending: list[Chunk], finished: Callable[[Chunk, 
             sys.stderr.write(f"scara: Dask dashboard at {client.dashboard_link}\n")
     token = uuid.uuid4().hex[:8]
     futures: dict[str, Any] = {}
+    interrupted = False
     try:
         for chunk in pending:
             fut = client.submit(run_chunk, sweep.text, chunk.run_ids, source=sweep.source, overrides=sweep.overrides,
@@ -245,9 +246,31 @@ def _run_on_dask(sweep: Sweep, pending: list[Chunk], finished: Callable[[Chunk, 
                                   "scara-control installed where the workers run?)") from None
             finished(chunk, df)
             fut.release()
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
     finally:
+        if interrupted and cluster is not None:
+            _stop_workers(cluster)  # Ctrl-C: do not wait for the running chunks
         for fut, _ in futures.values():
             fut.cancel()
-        client.close()
+        if interrupted:
+            client.close(timeout=2)
+        else:
+            client.close()
         if cluster is not None:
-            cluster.close()
+            cluster.close(timeout=2 if interrupted else None)
+
+
+def _stop_workers(cluster: Any) -> None:
+    """Kill the worker processes of our local cluster (their nannies' children), which may be in
+    the middle of a compiled run that ignores signals."""
+    import signal
+
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        pid = getattr(nanny, "pid", None)
+        if pid:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
