@@ -154,7 +154,9 @@ def test_ctrl_c_stops_a_dask_sweep_and_its_workers(tmp_path):
     elapsed, err = _interrupt(proc, ready)
     assert proc.returncode == 130 and elapsed < 2.0, (elapsed, err)
     assert err.strip().splitlines()[-1].endswith("continue with --resume")
-    assert workers and not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE]
+    assert len(workers) >= 2
+    _, alive = psutil.wait_procs(workers, timeout=5)  # (multiprocessing's resource tracker exits after us)
+    assert alive == []
 
 
 # ---------------------------------------------------------------------------------------- result files

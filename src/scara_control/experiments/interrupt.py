@@ -6,15 +6,20 @@ runs the computation in a daemon thread (the compiled kernels release the GIL) w
 thread waits in short, interruptible steps, so ``KeyboardInterrupt`` is raised in the caller
 within :data:`POLL_S` of the signal. The abandoned thread is left to the process exit (the
 ``scara`` command then ends with ``os._exit``; see :mod:`scara_control.cli`).
+
+:class:`DeferredInterrupt` is for a main thread that waits on other machinery (a Dask client):
+there, a ``KeyboardInterrupt`` raised at an arbitrary point can be swallowed by that machinery's
+own code, so SIGINT only sets a flag, and the waiting loop raises it at a point of its choosing.
 """
 
 from __future__ import annotations
 
+import signal
 import threading
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-__all__ = ["call_interruptibly", "POLL_S"]
+__all__ = ["call_interruptibly", "DeferredInterrupt", "POLL_S"]
 
 T = TypeVar("T")
 POLL_S = 0.05
@@ -43,3 +48,29 @@ def call_interruptibly(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
     if "error" in box:
         raise box["error"]
     return box["value"]
+
+
+class DeferredInterrupt:
+    """A context in which SIGINT sets :attr:`requested` instead of raising; :meth:`check` raises
+    ``KeyboardInterrupt`` if it was requested. Outside the main thread it does nothing."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.requested = True
+
+    def __enter__(self) -> DeferredInterrupt:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+    def check(self) -> None:
+        if self.requested:
+            raise KeyboardInterrupt

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from scara_control.experiments.config.schema import ConfigError
-from scara_control.experiments.interrupt import call_interruptibly
+from scara_control.experiments.interrupt import POLL_S, DeferredInterrupt, call_interruptibly
 from scara_control.experiments.sweep.definition import Chunk, Sweep, load_sweep_text
 from scara_control.experiments.sweep.storage import (
     CHUNK_DIR,
@@ -214,7 +214,7 @@ def _local_cluster(workers: int, dashboard: bool) -> Any:
 def _run_on_dask(sweep: Sweep, pending: list[Chunk], finished: Callable[[Chunk, Any], None], *,
                  scheduler: str | None, workers: int, dashboard: bool, quiet: bool) -> None:
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:  # pragma: no cover
         raise ConfigError("a Dask sweep needs dask[distributed]: pip install 'scara-control[sweep]' (or use --local)"
                           ) from None
@@ -237,29 +237,49 @@ def _run_on_dask(sweep: Sweep, pending: list[Chunk], finished: Callable[[Chunk, 
             fut = client.submit(run_chunk, sweep.text, chunk.run_ids, source=sweep.source, overrides=sweep.overrides,
                                 n_threads=1, pure=False, retries=2, key=f"scara-sweep-{token}-chunk-{chunk.index}")
             futures[fut.key] = (fut, chunk)
-        for fut in as_completed([f for f, _ in futures.values()]):
-            chunk = futures.pop(fut.key)[1]
-            try:
-                df = fut.result()
-            except ImportError as exc:
-                raise ConfigError(f"chunk {chunk.index} failed on a worker: {type(exc).__name__}: {exc} (is "
-                                  "scara-control installed where the workers run?)") from None
-            finished(chunk, df)
-            fut.release()
+        with DeferredInterrupt() as stop:  # Ctrl-C is acted on here, never inside the Dask client's own code
+            while futures:
+                stop.check()
+                for key in [k for k, (f, _) in futures.items() if f.done()]:
+                    fut, chunk = futures.pop(key)
+                    try:
+                        df = fut.result()
+                    except ImportError as exc:
+                        raise ConfigError(f"chunk {chunk.index} failed on a worker: {type(exc).__name__}: {exc} (is "
+                                          "scara-control installed where the workers run?)") from None
+                    finished(chunk, df)
+                    fut.release()
+                    stop.check()
+                time.sleep(POLL_S)
     except KeyboardInterrupt:
         interrupted = True
         raise
     finally:
-        if interrupted and cluster is not None:
-            _stop_workers(cluster)  # Ctrl-C: do not wait for the running chunks
-        for fut, _ in futures.values():
-            fut.cancel()
-        if interrupted:
-            client.close(timeout=2)
+        if interrupted:  # Ctrl-C: stop at once; the workers may be in a compiled run that ignores signals
+            _abandon(client, cluster)
         else:
+            for fut, _ in futures.values():
+                fut.cancel()
             client.close()
-        if cluster is not None:
-            cluster.close(timeout=2 if interrupted else None)
+            if cluster is not None:
+                cluster.close()
+
+
+def _abandon(client: Any, cluster: Any) -> None:
+    """After Ctrl-C: kill our local cluster's worker processes and close it with a short timeout,
+    not waiting for running chunks or cancelling futures one by one (a scheduler does that when
+    its client goes). Errors of the closing cluster are ignored: the sweep is being abandoned."""
+    if cluster is not None:
+        _stop_workers(cluster)
+        _quietly(cluster.close, timeout=1)
+    _quietly(client.close, timeout=1)
+
+
+def _quietly(close: Callable[..., Any], **kw: Any) -> None:
+    try:
+        close(**kw)
+    except Exception:  # noqa: BLE001 - see _abandon
+        pass
 
 
 def _stop_workers(cluster: Any) -> None:
