@@ -127,8 +127,13 @@ def test_tables_state_dt_and_control_dt():
     assert "dt = 0.1 s, control_dt = 0.1 s" in md
     assert "| run | rmse | 1 rad | 1 rad | 1 m | 1 rad |" in md
     csv = table_to_csv(metrics_table({"run": m}, names=("rmse",)))
-    assert csv.splitlines()[0] == "run,metric,joint,value,unit,dt,control_dt,plant_model"
-    assert csv.splitlines()[1] == "run,rmse,q1,1,rad,0.1,0.1,synthetic"
+    head = "run,metric,joint,value,unit,dt,control_dt,plant_model,controller_model,gravity,perturbations,start,case"
+    assert csv.splitlines()[0] == head + ",controller"
+    # a synthetic result says nothing of a controller: its case is read from what its metadata holds
+    # (and its start from the first samples: e = 1 everywhere, so e(0) = 1)
+    start = "initial error e(0) = (1 rad, 1 rad, 1 m, 1 rad)"
+    assert csv.splitlines()[1] == (f'run,rmse,q1,1,rad,0.1,0.1,synthetic,none,,none,"{start}","synthetic plant; '
+                                   f'controller model: no model; no gravity term; start with {start}",x')
     with pytest.raises(KeyError, match="unknown metric 'rsme'"):
         m["rsme"]
     with pytest.raises(ValueError, match=r"band\[0\] must be positive"):
@@ -168,3 +173,34 @@ def test_an_empty_steady_window_gives_nan_and_a_warning():
 def test_metric_options_validate_themselves(kwargs, match):
     with pytest.raises(ValueError, match=match):
         MetricOptions(**kwargs)
+
+
+def test_case_labels_come_from_the_objects():
+    """The conditions of a run are read from the built objects: change the config, the label changes."""
+    from scara_control.experiments.config import load_preset
+    from scara_control.metrics.cases import Case
+
+    def case(overrides):
+        exp = load_preset("thesis", overrides={"simulation.t_final": 0.01, **overrides})
+        c = exp.controllers[2]
+        ref0 = exp.reference.evaluate(0.0)
+        return Case.of(exp.plant, c, q0=exp.q0, qd0=exp.qd0, q_ref0=ref0.q, qd_ref0=ref0.qd,
+                       perturbations=exp.perturbations, reference=exp.reference)
+
+    base = case({})
+    assert base.label() == ("thesis plant; controller model: thesis equations; gravity not compensated; reference: "
+                            "Quintic on q1, q2, q4; LinearRamp on d3; start on the reference")
+    assert case({"controllers[*].model": "rigid-body"}).controller_model == "rigid-body"
+    assert "gravity compensated" in case({"controllers[*].gravity": True}).label()
+    assert case({"plant.model": "rigid-body"}).label().startswith("rigid-body plant; controller model: rigid-body")
+    off = case({"initial.start": "offset"})
+    # e = q_d - q0; at rest, while the quill's reference moves at 5 cm/s
+    assert off.start == ("initial error e(0) = (-0.05 rad, 0.05 rad, -0.01 m, -0.05 rad), "
+                         "ed(0) = (0 rad/s, 0 rad/s, 0.05 m/s, 0 rad/s)")
+    # a payload the controller does not know, and a model error, show as model-vs-plant differences
+    unc = case({"robot.payload": 2.0, "controllers[2].model_error": {"m2": -0.2},
+                "perturbations.disturbance": {"kind": "sine", "amplitude": [5.0, 3.0, 5.0, 0.5], "frequency": 2.0}})
+    assert {f for f, _, _ in unc.model_error} == {"m2", "m4"}
+    assert "m4 3 vs 5 kg (-40%)" in unc.label() and "m2 9.6 vs 12 kg (-20%)" in unc.label()
+    assert "disturbance sine 2 Hz, amplitude (5, 3, 5, 0.5) N m / N" in unc.label()
+    assert Case.from_dict(unc.to_dict()) == unc

@@ -1,17 +1,25 @@
-"""`scara reproduce` end to end on a short horizon, and `scara animate`."""
+"""`scara reproduce` end to end on a short horizon; labels from objects; the case matrix; `scara animate`."""
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
 from html import escape as html_escape
 
+import numpy as np
 import pytest
 
-from scara_control.analysis.claims import CLAIMS, DEPENDS, FAILS, HOLDS
+from scara_control.analysis.claims import CLAIMS, OFFSET, ON_REF, VERDICTS
 from scara_control.cli import main
-from scara_control.metrics import METRIC_NAMES
+from scara_control.experiments.config import load_preset
+from scara_control.experiments.reproduce import CASE_MATRIX, CaseSpec, reproduce
+from scara_control.experiments.reproduce.cases import STARTS, build
+from scara_control.experiments.reproduce.runs import Job, run_jobs
+from scara_control.metrics import METRIC_NAMES, compute_metrics
+
+SPECS = {s.key: s for s in CASE_MATRIX}
 
 
 @pytest.fixture(scope="module")
@@ -21,40 +29,99 @@ def report_dir(tmp_path_factory):
     return out
 
 
+def _csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
 def test_reproduce_writes_report_tables_and_figures(report_dir):
     html = (report_dir / "report.html").read_text()
     assert html.startswith("<!DOCTYPE html>") and "data:image/png;base64," in html
-    assert "src=\"figures/" not in html  # self-contained
-    claims = json.loads((report_dir / "claims.json").read_text())
-    assert [c["key"] for c in claims] == [c.key for c in CLAIMS]
-    assert all(c["verdict"] in (HOLDS, FAILS, DEPENDS) for c in claims)
-    for c in claims:
-        assert c["verdict"] in html and html_escape(c["claim"]) in html
-    csv = (report_dir / "metrics.csv").read_text().splitlines()
-    assert csv[0].startswith("run,metric,joint,value,unit,dt,control_dt")
-    # 2 models x 2 scenarios x 3 controllers x every metric x 4 joints
-    assert len(csv) - 1 == 2 * 2 * 3 * len(METRIC_NAMES) * 4
-    assert "control_dt" in (report_dir / "metrics.md").read_text()
-    sens = (report_dir / "sensitivity.csv").read_text().splitlines()
-    assert len(sens) - 1 == 2 * 3 * 7 * 5 * 4
-    figs = list((report_dir / "figures").glob("*.png"))
-    thesis_figs = [f for f in figs if f.name.startswith("thesis_")]
-    assert len(thesis_figs) == 57  # every thesis Fig. 5.x equivalent, per joint and controller
-    assert len(list((report_dir / "runs").glob("*.npz"))) == 12
+    assert "src=\"figures/" not in html and "http://" not in html.replace("http://www.w3.org", "")  # self-contained
+    data = json.loads((report_dir / "claims.json").read_text())
+    assert [c["key"] for c in data["claims"]] == [c.key for c in CLAIMS]
+    assert all(c["verdict"] in VERDICTS for c in data["claims"])
+    for c in data["claims"]:
+        assert html_escape(c["claim"]) in html
+        assert set(c["per_case"]) <= {*data["cases"], "law"}
+    rows = _csv(report_dir / "metrics.csv")
+    assert list(rows[0])[:7] == ["run", "metric", "joint", "value", "unit", "dt", "control_dt"]
+    assert {"controller_model", "gravity", "perturbations", "start", "case"} <= set(rows[0])
+    # 6 cases x 2 starts x 3 controllers x every metric x 4 joints
+    assert len(rows) == len(CASE_MATRIX) * 2 * 3 * len(METRIC_NAMES) * 4
+    assert len(list((report_dir / "runs").glob("*.npz"))) == len(CASE_MATRIX) * 2 * 3
+    sens = _csv(report_dir / "sensitivity.csv")
+    n_sens = sum(s.sensitivity for s in CASE_MATRIX)
+    assert len(sens) == n_sens * 3 * 7 * 6 * 4
+    assert (report_dir / "report.html").stat().st_size < 10e6
 
 
-def test_reproduce_is_deterministic(report_dir, tmp_path):
-    assert main(["reproduce", "--out", str(tmp_path), "--t-final", "0.3", "--quiet", "--model", "thesis"]) == 0
-    a = json.loads((tmp_path / "claims.json").read_text())
-    b = json.loads((report_dir / "claims.json").read_text())
-    # the thesis-model cases are identical to those of the two-model run
-    for ca, cb in zip(a, b, strict=True):
-        thesis_cases = [c for c in cb["cases"] if c["case"].startswith("thesis ")]
-        assert [c for c in ca["cases"] if c["case"].startswith("thesis ")] == thesis_cases
-    again = tmp_path / "again"
-    assert main(["reproduce", "--out", str(again), "--t-final", "0.3", "--quiet", "--model", "thesis"]) == 0
-    assert (again / "claims.json").read_text() == (tmp_path / "claims.json").read_text()
-    assert (again / "metrics.csv").read_text() == (tmp_path / "metrics.csv").read_text()
+def test_case_b_is_the_thesis_controllers_on_the_rigid_body_plant(report_dir):
+    rows = _csv(report_dir / "metrics.csv")
+    b = [r for r in rows if r["run"] == "b/on-reference/FSMC" and r["metric"] == "max_abs_e"]
+    assert {r["plant_model"] for r in b} == {"rigid-body"}
+    assert {r["controller_model"] for r in b} == {"thesis"}
+    assert {r["gravity"] for r in b} == {"False"}
+    assert {r["start"] for r in b} == {"on the reference"}
+
+
+def test_case_b_fsmc_errors_match_the_independent_simulation():
+    """Done-when of issue 9: FSMC on the rigid-body plant with the thesis's equations as its model,
+    gravity dropped, on-reference start, 4 s, dt = control_dt = 1e-4 s, RK4. The expected values
+    were computed independently (a separate NumPy + Pinocchio simulation, issue 9): max |e| =
+    1.41e-4 rad (q1), 3.87e-4 rad (q2), 1.40e-2 m (d3); checked to 5 %."""
+    exp = build(SPECS["b"], ON_REF)
+    assert exp.t_final == 4.0 and exp.options.dt == exp.options.control_dt == 1e-4 and exp.options.integrator == "rk4"
+    fsmc = [i for i, c in enumerate(exp.controllers) if c.name == "FSMC"][0]
+    assert exp.plant.name == "rigid-body" and exp.controllers[fsmc].model.name == "thesis"
+    assert exp.controllers[fsmc].gravity is False
+    (run,) = run_jobs([Job(("b",), exp, fsmc, keep=False)], threads=1)
+    np.testing.assert_allclose(run.metrics["max_abs_e"][:3], [1.41e-4, 3.87e-4, 1.40e-2], rtol=0.05)
+    assert "controller model: thesis equations" in run.case.label()
+    assert run.case.label().startswith("rigid-body plant")
+
+
+@pytest.mark.parametrize(("key", "model"), [("a", "thesis"), ("c", "rigid-body")])
+def test_cases_that_existed_give_the_same_metrics(key, model):
+    """The former 'thesis' and 'rigid-body' columns (presets thesis / thesis-offset with
+    plant.model overridden, default MetricOptions) are cases (a) and (c): same metrics to 1e-12."""
+    for start, preset in ((ON_REF, "thesis"), (OFFSET, "thesis-offset")):
+        old = load_preset(preset, overrides={"plant.model": model, "simulation.t_final": 0.6})
+        new = build(SPECS[key], start, t_final=0.6)
+        runs = run_jobs([Job((i,), new, i, keep=False) for i in range(3)], threads=2)
+        for i, run in enumerate(runs):
+            ref = compute_metrics(old.run(i), old.metrics)
+            for name in METRIC_NAMES:
+                np.testing.assert_allclose(run.metrics[name], ref[name], rtol=1e-12, atol=1e-300, equal_nan=True,
+                                           err_msg=f"{key} {start} {run.controller} {name}")
+
+
+def test_changing_the_controllers_model_changes_every_label(tmp_path):
+    """Labels come from the objects: one case whose controllers use the rigid-body equations on the
+    thesis plant; the report text, metrics.csv and the figure titles all say so."""
+    base = dict(t_final=0.2, quiet=True, fmt="svg", sensitivity=(1e-4, 2e-4, 5e-4), alternatives=False,
+                save_runs=False)
+    a = reproduce(tmp_path / "a", cases=(CaseSpec("x", "thesis"),), **base)
+    b = reproduce(tmp_path / "b", cases=(CaseSpec("x", "thesis", {"controllers[*].model": "rigid-body"}),), **base)
+    for out, words, short in ((a, "controller model: thesis equations", "thesis model"),
+                              (b, "controller model: rigid-body equations", "rigid-body model")):
+        html = out.report.read_text()
+        assert f"thesis plant; {words}" in html
+        rows = _csv(out.report.parent / "metrics.csv")
+        assert {r["controller_model"] for r in rows} == {short.split()[0]}
+        assert all(words in r["case"] for r in rows)
+        svg = (out.report.parent / "figures" / "thesis_FSMC_torque.svg").read_text()
+        assert f"thesis plant, {short}" in svg  # the figure's title (SVG text)
+        assert json.loads((out.report.parent / "claims.json").read_text())["cases"]["x"].startswith(
+            f"thesis plant; {words}")
+    assert "rigid-body equations" not in a.report.read_text()
+
+
+def test_every_case_runs_from_both_starts():
+    for spec in CASE_MATRIX:
+        exps = [build(spec, s, t_final=0.2) for s in STARTS]
+        assert not np.allclose(exps[0].q0, exps[1].q0)
+        assert exps[0].metrics.t_ss == 0.1
 
 
 @pytest.mark.parametrize(
@@ -74,8 +141,17 @@ def test_bad_arguments(argv, fragment, tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
+def test_reproduce_is_deterministic(tmp_path):
+    kw = dict(t_final=0.2, quiet=True, models=("thesis",), sensitivity=(1e-4, 2e-4, 5e-4), alternatives=False,
+              save_runs=False)
+    reproduce(tmp_path / "1", **kw)
+    reproduce(tmp_path / "2", **kw)
+    for f in ("claims.json", "metrics.csv", "sensitivity.csv"):
+        assert (tmp_path / "1" / f).read_text() == (tmp_path / "2" / f).read_text()
+
+
 def test_animate_a_saved_run(report_dir, tmp_path):
-    run = report_dir / "runs" / "thesis_thesis_FSMC.npz"
+    run = report_dir / "runs" / "a_on-reference_FSMC.npz"
     out = tmp_path / "fsmc.gif"
     assert main(["animate", str(run), "--out", str(out), "--fps", "10"]) == 0
     assert out.stat().st_size > 10_000

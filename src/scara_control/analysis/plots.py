@@ -15,24 +15,48 @@ Kinds for :func:`plot_result` (thesis equivalents in brackets, e.g. for SMC):
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
 
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
-__all__ = ["plot_result", "compare", "envelope", "fixed_layout", "PLOT_KINDS", "FIGSIZE", "MAX_POINTS"]
+__all__ = ["plot_result", "compare", "envelope", "fixed_layout", "PLOT_KINDS", "FIGSIZE", "MAX_POINTS",
+           "CONTROLLER_COLORS", "controller_color", "case_title", "FORCE_UNITS"]
 
 FIGSIZE = (6.4, 3.6)
+CONTROLLER_COLORS = {"SMC": "#0072B2", "SMC-exp": "#E69F00", "FSMC": "#009E73", "BL-SMC": "#CC79A7",
+                     "STA-SMC": "#D55E00", "CT": "#56B4E9", "PID": "#444444"}
+"""One colour per controller in every figure (Okabe-Ito, colour-blind safe); by the name's first word."""
+
+
+def controller_color(name: str, fallback: int = 0) -> str:
+    """The colour of controller ``name`` (e.g. "FSMC (A4 gains)" is FSMC's), else ``C<fallback>``."""
+    base = str(name).split(" ")[0]
+    return CONTROLLER_COLORS.get(base, f"C{fallback % 10}")
+
+
+def case_title(result: Any) -> str:
+    """What the run used, generated from its objects (:mod:`scara_control.metrics.cases`)."""
+    from scara_control.metrics.cases import case_of_result
+
+    return case_of_result(result).short()
+
+
 PLOT_KINDS = ("overview", "torque", "sliding", "position", "position_error", "velocity", "velocity_error", "gain")
-_FORCE = ("N m", "N m", "N", "N m")
+FORCE_UNITS = ("N m", "N m", "N", "N m")
+_FORCE = FORCE_UNITS
 
 
-MAX_POINTS = 3000
-"""Lines with more samples are drawn as their per-bin min/max envelope (visually identical at
-figure resolution; a chattering torque of 40 000 samples otherwise dominates rendering time)."""
+MAX_POINTS = 2000
+"""Lines with more samples are drawn decimated: the sample in the middle of each of
+``MAX_POINTS // 2`` bins, and the bin's min-max band filled in the line's colour (visually the same
+at figure resolution; a chattering torque of 40 000 samples otherwise dominates rendering time
+and the size of an SVG)."""
 
 
 def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -56,27 +80,45 @@ LOG_FLOOR = 1e-15
 """Smallest magnitude drawn on log axes (rounding level of the signals); exact zeros are gaps."""
 
 
+def _bins(t: np.ndarray, y: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per bin of ``ceil(n / bins)`` samples: its first time, middle sample, min and max."""
+    n = t.shape[0]
+    k = -(-n // bins)
+    pad = bins * k - n
+    Y = np.concatenate([y, np.full(pad, y[-1])]).reshape(bins, k)
+    T = np.concatenate([t, np.full(pad, t[-1])]).reshape(bins, k)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN bins (a diverged run's tail)
+        lo, hi = np.nanmin(Y, axis=1), np.nanmax(Y, axis=1)
+    return T[:, 0], Y[:, k // 2], lo, hi
+
+
 def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, log: bool = False, **kw: Any) -> None:
+    y = np.asarray(y, dtype=float)
+    n = t.shape[0]
     if log:
         # the upper envelope of |y|: the min of a bin would drag a log axis down to the zeros
-        a = np.abs(np.asarray(y, dtype=float))
-        n = t.shape[0]
+        a = np.abs(y)
         if n > MAX_POINTS:
-            bins = MAX_POINTS // 2
-            k = -(-n // bins)
-            A = np.concatenate([a, np.full(bins * k - n, a[-1])]).reshape(bins, k)
-            t = np.concatenate([t, np.full(bins * k - n, t[-1])]).reshape(bins, k)[:, 0]
-            with np.errstate(invalid="ignore"):
-                a = np.nanmax(A, axis=1)
+            t, _, _, a = _bins(t, a, MAX_POINTS // 2)
         ax.semilogy(t, np.where(a >= LOG_FLOOR, a, np.nan), *args, **kw)
-    else:
-        ax.plot(*envelope(t, y), *args, **kw)
+        lo, hi = ax.get_ylim()
+        if hi / max(lo, 1e-300) > 1e6:  # many decades: minor ticks only cost (and clutter)
+            ax.yaxis.set_minor_locator(NullLocator())
+        return
+    if n <= MAX_POINTS:
+        ax.plot(t, y, *args, **kw)
+        return
+    tb, mid, lo, hi = _bins(t, y, MAX_POINTS // 2)
+    (line,) = ax.plot(tb, mid, *args, **kw)
+    ax.fill_between(tb, lo, hi, color=line.get_color(), alpha=0.45, lw=0)
 
 
 def fixed_layout(fig: Figure, *, left: float = 0.8, right: float = 0.25, bottom: float = 0.55, top: float = 0.45,
                  hspace: float = 0.45, wspace: float = 0.3) -> Figure:
-    """Fixed margins in inches (instead of constrained layout, which draws every figure twice: a
-    third of the report's rendering time). Generous enough for the labels used here."""
+    """Fixed margins in inches (constrained layout draws a figure twice). Only for figures whose
+    labels are known to fit; the figures of this module use constrained layout, so that no text
+    leaves the canvas whatever the label (tests/test_figures.py)."""
     w, h = fig.get_size_inches()
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
                         hspace=hspace, wspace=wspace)
@@ -84,11 +126,11 @@ def fixed_layout(fig: Figure, *, left: float = 0.8, right: float = 0.25, bottom:
 
 
 def _title(result: Any, what: str) -> str:
-    return f"{what} — {result.label} ({result.meta.get('plant_model', '?')} plant)"
+    return f"{what} — {result.label}\n{case_title(result)}"
 
 
 def _single(result: Any, series: list[tuple[np.ndarray, str, dict]], ylabel: str, title: str) -> Figure:
-    fig = fixed_layout(Figure(figsize=FIGSIZE))
+    fig = Figure(figsize=FIGSIZE, layout="constrained")
     ax = fig.add_subplot()
     for y, label, style in series:
         _line(ax, result.t, y, label=label, **style)
@@ -103,31 +145,32 @@ def _single(result: Any, series: list[tuple[np.ndarray, str, dict]], ylabel: str
 
 def _per_joint_figures(result: Any, kind: str, joints: Sequence[int]) -> list[Figure]:
     figs = []
+    color = {"color": controller_color(result.label)}
     for j in joints:
         jn, unit = JOINT_NAMES[j], JOINT_UNITS[j]
         if kind == "position":
             series = [(result.q_ref[:, j], "desired", {"ls": "--", "color": "k"}),
-                      (result.q[:, j], "actual", {"color": "C0"})]
+                      (result.q[:, j], "actual", color)]
             figs.append(_single(result, series, f"{jn} [{unit}]", _title(result, f"Position tracking, joint {j + 1}")))
         elif kind == "position_error":
-            figs.append(_single(result, [(result.e[:, j], "e", {"color": "C3"})], f"e_{j + 1} [{unit}]",
+            figs.append(_single(result, [(result.e[:, j], "e", color)], f"e_{j + 1} [{unit}]",
                                 _title(result, f"Position error, joint {j + 1}")))
         elif kind == "velocity":
             series = [(result.qd_ref[:, j], "desired", {"ls": "--", "color": "k"}),
-                      (result.qd[:, j], "actual", {"color": "C0"})]
+                      (result.qd[:, j], "actual", color)]
             figs.append(_single(result, series, f"d{jn}/dt [{unit}/s]",
                                 _title(result, f"Velocity tracking, joint {j + 1}")))
         else:  # velocity_error
-            figs.append(_single(result, [(result.ed[:, j], "ed", {"color": "C3"})], f"ed_{j + 1} [{unit}/s]",
+            figs.append(_single(result, [(result.ed[:, j], "ed", color)], f"ed_{j + 1} [{unit}/s]",
                                 _title(result, f"Velocity error, joint {j + 1}")))
     return figs
 
 
 def _grid(result: Any, data: np.ndarray, joints: Sequence[int], ylabel: str, what: str) -> Figure:
-    fig = fixed_layout(Figure(figsize=(6.4, 1.9 * len(joints) + 0.6)), hspace=0.25, top=0.4)
+    fig = Figure(figsize=(6.4, 1.9 * len(joints) + 0.8), layout="constrained")
     axes = fig.subplots(len(joints), 1, sharex=True, squeeze=False)[:, 0]
     for ax, j in zip(axes, joints, strict=True):
-        _line(ax, result.t, data[:, j], lw=0.8)
+        _line(ax, result.t, data[:, j], lw=0.8, color=controller_color(result.label))
         ax.set_ylabel(ylabel.format(j=j + 1, f=_FORCE[j], u=JOINT_UNITS[j]), fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
@@ -143,7 +186,7 @@ def plot_result(result: Any, kind: str = "overview", *, joints: Sequence[int] = 
     if not joints or any(j not in (0, 1, 2, 3) for j in joints):
         raise ValueError(f"joints must be a non-empty subset of 0..3, got {joints}")
     if kind == "overview":
-        fig = fixed_layout(Figure(figsize=(11, 2.2 * len(joints) + 0.6)), hspace=0.2, wspace=0.35, top=0.4)
+        fig = Figure(figsize=(11, 2.2 * len(joints) + 0.8), layout="constrained")
         axes = fig.subplots(len(joints), 3, sharex=True, squeeze=False)
         for row, j in enumerate(joints):
             a0, a1, a2 = axes[row]
@@ -171,6 +214,9 @@ def plot_result(result: Any, kind: str = "overview", *, joints: Sequence[int] = 
     return _per_joint_figures(result, kind, joints)
 
 
+_STYLES = ("-", "--", "-.", ":")
+"""Line styles of overlaid runs (so that a curve hidden under another still shows at its ends)."""
+
 _SIGNALS = {
     "u": ("u{j} [{f}]", lambda r: r.u),
     "e": ("e{j} [{u}]", lambda r: r.e),
@@ -193,15 +239,17 @@ def compare(results: Sequence[Any], signal: str = "e", *, joints: Sequence[int] 
         raise ValueError("compare needs at least one result")
     ylabel, get = _SIGNALS[signal]
     joints = tuple(joints)
-    fig = fixed_layout(Figure(figsize=(10, 2.1 * ((len(joints) + 1) // 2) + 0.8)), hspace=0.5, wspace=0.25, top=0.4)
+    fig = Figure(figsize=(10, 2.1 * ((len(joints) + 1) // 2) + 1.0), layout="constrained")
     axes = np.atleast_1d(fig.subplots((len(joints) + 1) // 2, min(2, len(joints)), squeeze=False).ravel())
     for ax, j in zip(axes, joints, strict=False):
         for i, r in enumerate(results):
             y = get(r)[:, j]
             if logy:
-                _line(ax, r.t, y, log=True, lw=0.8, color=f"C{i}", label=r.label)
+                _line(ax, r.t, y, log=True, lw=0.9, color=controller_color(r.label, i), label=r.label,
+                      ls=_STYLES[i % len(_STYLES)])
             else:
-                _line(ax, r.t, y, lw=0.8, color=f"C{i}", label=r.label)
+                _line(ax, r.t, y, lw=0.9, color=controller_color(r.label, i), label=r.label,
+                      ls=_STYLES[i % len(_STYLES)])
         lab = ylabel.format(j=j + 1, f=_FORCE[j], u=JOINT_UNITS[j], jn=JOINT_NAMES[j])
         ax.set_ylabel(f"|{lab}|" if logy else lab, fontsize=8)
         ax.set_xlabel("t [s]", fontsize=8)

@@ -642,7 +642,8 @@ def _vector(name: str, value: object) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------------ plots
-def plot_membership_functions(scheduler: FuzzyGainScheduler, *, gain_curves: bool = True) -> list[Figure]:
+def plot_membership_functions(scheduler: FuzzyGainScheduler, *, gain_curves: bool = True,
+                              combined: bool = False) -> list[Figure]:
     """Figures of the membership functions (thesis Figs. 4.2-4.6) and of the resulting gains.
 
     Parameters
@@ -651,45 +652,69 @@ def plot_membership_functions(scheduler: FuzzyGainScheduler, *, gain_curves: boo
     gain_curves : bool, default True
         Also return one figure (2 x 2 axes, one per joint) of ``k_fuz(|s_i|)`` for both
         defuzzifiers, with the clamp bounds K1, K2.
+    combined : bool, default False
+        Draw the five membership-function plots as the panels of one figure (2 x 3 axes).
 
     Returns
     -------
     list of matplotlib.figure.Figure
         Four figures of the input sets VS..VL on |s_1|..|s_4| (Figs. 4.2-4.5), one of the output
-        sets on the normalised k_f universe (Fig. 4.6), then the gain-curve figure if asked.
+        sets on the normalised k_f universe (Fig. 4.6) - or, with ``combined``, one figure of
+        them all - then the gain-curve figure if asked. Axes carry units: |s_i| in rad/s
+        (joints 1, 2, 4) or m/s (joint 3), k_fuz in 1/s, memberships and k_f dimensionless.
         Built with :class:`matplotlib.figure.Figure` (no pyplot); save with ``fig.savefig``.
     """
     from matplotlib.figure import Figure
 
+    units = ("rad/s", "rad/s", "m/s", "rad/s")
     figures = []
+    if combined:
+        big = Figure(figsize=(10.0, 5.6), layout="constrained")
+        panels = list(big.subplots(2, 3).ravel())
+        panels[-1].set_visible(False)
+    else:
+        panels = []
     for j in range(N_JOINTS):
         c, sg = scheduler.centers[j], scheduler.sigmas[j]
         x = np.linspace(max(0.0, c[0] - 3.0 * sg[0]), c[-1] + 3.0 * sg[-1], 400)
         mu = scheduler.memberships(j, x)
-        fig = Figure(figsize=(6.0, 3.5), layout="constrained")
-        ax = fig.add_subplot()
+        if combined:
+            ax = panels[j]
+        else:
+            fig = Figure(figsize=(6.0, 3.5), layout="constrained")
+            ax = fig.add_subplot()
+            figures.append(fig)
         for r, label in enumerate(LABELS):
             ax.plot(x, mu[:, r], label=label)
-        ax.set(xlabel=f"|s{j + 1}|", ylabel="membership", ylim=(0.0, 1.05),
-               title=f"Membership functions for |s{j + 1}| (cf. thesis Fig. 4.{j + 2})")
-        ax.legend(loc="upper right", ncols=5, fontsize="small")
-        figures.append(fig)
+        ax.set(xlabel=f"|s{j + 1}| [{units[j]}]", ylabel="membership [-]", ylim=(0.0, 1.05),
+               title=f"|s{j + 1}| (cf. thesis Fig. 4.{j + 2})" if combined else
+               f"Membership functions for |s{j + 1}| (cf. thesis Fig. 4.{j + 2})")
+        if not combined or j == 0:
+            ax.legend(loc="upper right", ncols=5 if not combined else 1, fontsize="small")
 
     y = np.linspace(scheduler.output_centers[0], scheduler.output_centers[-1], 400)
-    fig = Figure(figsize=(6.0, 3.5), layout="constrained")
-    ax = fig.add_subplot()
+    if combined:
+        ax = panels[4]
+    else:
+        fig = Figure(figsize=(6.0, 3.5), layout="constrained")
+        ax = fig.add_subplot()
+        figures.append(fig)
     mu = scheduler.output_memberships(y)
     for r, label in enumerate(LABELS):
         ax.plot(y, mu[:, r], label=label)
-    ax.set(xlabel="k_f (normalised output)", ylabel="membership", ylim=(0.0, 1.05),
-           title="Membership functions for the output K_f (cf. thesis Fig. 4.6)")
-    ax.legend(loc="upper right", ncols=5, fontsize="small")
-    figures.append(fig)
+    ax.set(xlabel="k_f (normalised output) [-]", ylabel="membership [-]", ylim=(0.0, 1.05),
+           title="output K_f (cf. thesis Fig. 4.6)" if combined else
+           "Membership functions for the output K_f (cf. thesis Fig. 4.6)")
+    if not combined:
+        ax.legend(loc="upper right", ncols=5, fontsize="small")
+    else:
+        big.suptitle("Membership functions of the fuzzy gain (VS, S, M, L, VL)")
+        figures.append(big)
 
     if gain_curves:
         import dataclasses
 
-        fig = Figure(figsize=(9.0, 6.0), layout="constrained")
+        fig = Figure(figsize=(10.0, 5.6) if combined else (9.0, 6.0), layout="constrained")
         axes = fig.subplots(2, 2).ravel()
         top = scheduler.centers[:, -1] * 1.5
         s = np.linspace(0.0, 1.0, 301)[:, None] * top[None, :]
@@ -700,7 +725,7 @@ def plot_membership_functions(scheduler: FuzzyGainScheduler, *, gain_curves: boo
         for j, ax in enumerate(axes):
             ax.axhline(scheduler.K1[j], color="0.5", ls="--", lw=0.8, label="K1, K2")
             ax.axhline(scheduler.K2[j], color="0.5", ls="--", lw=0.8)
-            ax.set(xlabel=f"|s{j + 1}|", ylabel=f"k_fuz,{j + 1}", title=f"joint {j + 1}")
+            ax.set(xlabel=f"|s{j + 1}| [{units[j]}]", ylabel=f"k_fuz,{j + 1} [1/s]", title=f"joint {j + 1}")
             ax.legend(fontsize="small")
         fig.suptitle("Fuzzy-tuned gain k_fuz = clamp(N k_f(|s|), K1, K2)")
         figures.append(fig)

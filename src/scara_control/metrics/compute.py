@@ -19,6 +19,7 @@ import numpy as np
 
 from scara_control._validation import check_nonnegative, check_positive, check_vector
 from scara_control.metrics import streaming as MK
+from scara_control.metrics.cases import case_of_result
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
 __all__ = [
@@ -167,9 +168,16 @@ def compute_metrics(result: Any, options: MetricOptions | None = None) -> Metric
     MK.metrics_from_series(t, *arrays, t_ss, band_v, out)
     out[MK.M_HF_FRACTION] = hf_power_fraction(result.u, 1.0 / float(result.control_dt), hf_cutoff)
     values = {name: out[i].copy() for i, name in enumerate(METRIC_NAMES)}
+    case = case_of_result(result)
     conditions = {
         "label": result.label,
+        "controller": result.meta.get("controller", result.label),
         "plant_model": result.meta.get("plant_model"),
+        "controller_model": case.controller_model,
+        "gravity": case.gravity,
+        "perturbations": "; ".join(case.perturbations) or "none",
+        "start": case.start,
+        "case": case.label(),
         "dt": result.dt,
         "control_dt": result.control_dt,
         "integrator": result.meta.get("integrator"),
@@ -181,17 +189,25 @@ def compute_metrics(result: Any, options: MetricOptions | None = None) -> Metric
     return Metrics(values, conditions)
 
 
+TABLE_CONDITIONS = ("plant_model", "controller_model", "gravity", "perturbations", "start", "case")
+"""Conditions of a run repeated on every row of :func:`metrics_table` (from the run's objects)."""
+
+
 def metrics_table(items: dict[str, Metrics], names: tuple[str, ...] = METRIC_NAMES) -> list[dict[str, Any]]:
-    """Long-format rows ``{run, metric, joint, value, unit, dt, control_dt}`` for CSV/Markdown."""
+    """Long-format rows ``{run, metric, joint, value, unit, dt, control_dt, plant_model,
+    controller_model, gravity, perturbations, start, case}`` for CSV/Markdown: the conditions are
+    those of :func:`compute_metrics` (generated from the run's objects, see
+    :mod:`scara_control.metrics.cases`); ``controller`` is the controller's name."""
     rows = []
     for run, m in items.items():
+        c = m.conditions
         for name in names:
             for j, jn in enumerate(JOINT_NAMES):
-                rows.append({
-                    "run": run, "metric": name, "joint": jn, "value": float(m[name][j]),
-                    "unit": metric_unit(name, j), "dt": m.conditions.get("dt"),
-                    "control_dt": m.conditions.get("control_dt"), "plant_model": m.conditions.get("plant_model"),
-                })
+                row = {"run": run, "metric": name, "joint": jn, "value": float(m[name][j]),
+                       "unit": metric_unit(name, j), "dt": c.get("dt"), "control_dt": c.get("control_dt")}
+                row.update({k: c.get(k) for k in TABLE_CONDITIONS})
+                row["controller"] = c.get("controller", c.get("label"))
+                rows.append(row)
     return rows
 
 

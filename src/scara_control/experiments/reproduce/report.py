@@ -1,0 +1,420 @@
+"""The outputs of ``scara reproduce``: the tables (CSV, Markdown, JSON) and the HTML report.
+
+Every sentence that says what a run used is generated from the run's :class:`~scara_control.metrics.cases.Case`;
+every verdict and every number from the metrics. The abstract is computed from the verdicts.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import io
+import platform
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scara_control.analysis.claims import (
+    CONTRADICTED,
+    FAILS,
+    HOLDS,
+    HOLDS_IN_PART,
+    NOT_TESTABLE,
+    OFFSET,
+    ON_REF,
+    TIE_REL,
+    VERDICTS,
+    compare_outcome,
+    loglog_slope,
+)
+from scara_control.analysis.report import FigureRef, Report
+from scara_control.experiments.reproduce.cases import FSMC_VARIANTS, SINUSOID_REFERENCE, T_SS
+from scara_control.metrics import metric_unit, metrics_table, table_to_csv, table_to_markdown
+from scara_control.model.params import JOINT_NAMES
+
+__all__ = ["write_tables", "claims_json", "build_report", "KEY_METRICS", "VERDICT_CLASS"]
+
+KEY_METRICS = ("max_abs_e", "max_abs_e_ss", "t_max_abs_e", "rmse", "max_abs_ed", "peak_abs_u", "control_energy",
+               "tv_per_s", "hf_power_fraction", "reaching_time")
+VERDICT_CLASS = {HOLDS: "holds", HOLDS_IN_PART: "part", FAILS: "fails", CONTRADICTED: "contra",
+                 NOT_TESTABLE: "untestable"}
+_PAIR_METRICS = ("max_abs_e", "rmse", "peak_abs_u", "control_energy")
+_SENS_METRICS = ("max_abs_e", "max_abs_ed", "tv", "tv_per_s", "hf_power_fraction", "peak_abs_u")
+
+
+def _g(x: float, digits: int = 3) -> str:
+    return "n/a" if not np.isfinite(x) else f"{x:.{digits}g}"
+
+
+# ============================================================================ files
+def write_tables(out: Path, flat: dict, sens: dict, variants: dict, main: dict, labels: dict[str, str]) -> None:
+    """metrics.csv, metrics.md, sensitivity.csv, alternatives.csv, robust_terms.csv."""
+    (out / "metrics.csv").write_text(table_to_csv(metrics_table(flat)))
+    (out / "metrics.md").write_text(table_to_markdown(flat, names=KEY_METRICS))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["case", "case_label", "controller", "control_dt", "dt", "metric", "joint", "value"])
+    for key, per in sens.items():
+        for name, items in per.items():
+            for cdt, m in sorted(items, key=lambda x: x[0]):
+                for metric in _SENS_METRICS:
+                    for j, jn in enumerate(JOINT_NAMES):
+                        w.writerow([key, labels.get(key, ""), name, f"{cdt:g}", f"{m.conditions['dt']:g}", metric, jn,
+                                    f"{m[metric][j]:.6g}"])
+    (out / "sensitivity.csv").write_text(buf.getvalue())
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["variant", "case", "start", "controller", "case_label", "metric", "joint", "value"])
+    for vname, per in variants.items():
+        for (key, start), runs in per.items():
+            for name, m in runs.items():
+                for metric in ("max_abs_e", "max_abs_e_ss", "max_abs_ed", "peak_abs_u", "control_energy",
+                               "hf_power_fraction"):
+                    for j, jn in enumerate(JOINT_NAMES):
+                        w.writerow([vname, key, start, name, m.conditions.get("case", ""), metric, jn,
+                                    f"{m[metric][j]:.6g}"])
+    (out / "alternatives.csv").write_text(buf.getvalue())
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["case", "start", "controller", "quantity", "joint", "value"])
+    for (key, start, name), r in main.items():
+        if r.activity is None:
+            continue
+        for q, v in r.activity.items():
+            for j, jn in enumerate(JOINT_NAMES):
+                w.writerow([key, start, name, q, jn, f"{v[j]:.6g}"])
+    (out / "robust_terms.csv").write_text(buf.getvalue())
+
+
+def claims_json(verdicts, labels: dict[str, str], alt_verdicts: dict) -> dict[str, Any]:
+    return {
+        "cases": labels,
+        "verdict_words": list(VERDICTS),
+        "claims": [{"key": c.key, "claim": c.text, "source": c.source, "rule": c.rule, "window": c.window, "why": c.why,
+                    "verdict": v.status, "per_case": v.per_case(), "measured": v.measured,
+                    "explanation": v.explanation, "outcomes": [o.to_dict() for o in v.outcomes],
+                    "alternatives": {name: dict((cc.key, vv.status) for cc, vv in alt)[c.key]
+                                     for name, alt in alt_verdicts.items()}}
+                   for c, v in verdicts],
+    }
+
+
+# ============================================================================ abstract
+def _abstract(verdicts, labels: dict[str, str], short: dict[str, str], main: dict, claim_keys: list[str]) -> str:
+    """Three sentences computed from the verdicts and the robust-term activity."""
+    by: dict[str, list[str]] = {w: [] for w in VERDICTS}
+    for c, v in verdicts:
+        by[v.status].append(c.key)
+    s1 = (f"Of the thesis's {len(verdicts)} claims checked on {len(claim_keys)} cases, " + ", ".join(
+        f"{len(by[w])} {w}" + (f" ({', '.join(by[w])})" if by[w] else "") for w in VERDICTS if by[w]) + ".")
+    parts = []
+    for key in claim_keys:
+        counts = dict.fromkeys(VERDICTS, 0)
+        for _, v in verdicts:
+            st = v.per_case().get(key)
+            if st:
+                counts[st] += 1
+        parts.append(f"({key}) {short[key]}: " + ", ".join(f"{k} {w}" for w, k in counts.items() if k))
+    s2 = "Per case: " + "; ".join(parts) + "."
+    sw, span = [], []
+    for key in claim_keys:
+        acts = [main[(key, ON_REF, n)].activity for n in ("SMC-exp", "FSMC") if (key, ON_REF, n) in main]
+        acts = [a for a in acts if a is not None]
+        if acts:
+            sw.append(f"{100 * max(float(np.max(a['switching_share'])) for a in acts):.2g} % ({key})")
+        f = main.get((key, ON_REF, "FSMC"))
+        if f is not None and f.activity is not None:
+            a = f.activity
+            span.append(f"{100 * float(np.max((a['k_max'] - a['k_min']) / np.maximum(a['k_max'], 1e-300))):.2g} % "
+                        f"({key})")
+    better = sum(o.result == "better" for _, v in verdicts for o in v.outcomes)
+    s3 = ("The exponential switching term of SMC-exp and FSMC contributes at most " + ", ".join(sw) +
+          " of |u| on any joint from the on-reference start, and FSMC's fuzzy gain varies over the run by at most " +
+          ", ".join(span) + " of its peak")
+    s3 += (f"; {better} checks come out better than claimed by more than half a decade, a sign that the thesis's "
+           "setup differs from ours." if better else ".")
+    return " ".join(html.escape(s) for s in (s1, s2, s3))
+
+
+# ============================================================================ the report
+def _verdict_table(rep: Report, verdicts, claim_keys: list[str], labels: dict[str, str]) -> None:
+    rows, classes = [], []
+    for c, v in verdicts:
+        per = v.per_case()
+        row = [c.text, c.source, c.window, v.status] + [per.get(k, "-") for k in claim_keys]
+        rows.append(row)
+        classes.append(["", "", "", VERDICT_CLASS[v.status]] +
+                       [VERDICT_CLASS.get(per.get(k, ""), "") for k in claim_keys])
+    rep.table(["Claim", "Where", "Checked on", "Verdict", *[f"({k})" for k in claim_keys]], rows,
+              classes=classes, caption="Cases: " + "; ".join(f"({k}) {labels[k]}" for k in claim_keys) +
+              ". 'law': the reaching law alone (Theorem 1's setting).")
+
+
+def _details(rep: Report, verdicts) -> None:
+    rows = [[c.key, c.rule, f"{c.window}: {c.why}", v.measured, v.explanation] for c, v in verdicts]
+    rep.table(["Claim", "Rule", "Window and why", "Measured", "Breakdown per case"], rows)
+
+
+def _metric_cell(v: float, name: str, j: int) -> str:
+    u = metric_unit(name, j)
+    return f"{_g(v)} {u}" if u != "-" else _g(v)
+
+
+def _case_tables(rep: Report, main: dict, key: str, start: str) -> None:
+    runs = [(name, r) for (k, s, name), r in main.items() if k == key and s == start]
+    if not runs:
+        return
+    rows, classes = [], []
+    for metric in KEY_METRICS:
+        for name, r in runs:
+            rows.append([metric, name, *[_metric_cell(float(r.metrics[metric][j]), metric, j) for j in range(4)]])
+            classes.append(["", "", "num", "num", "num", "num"])
+    rep.table(["metric", "controller", *JOINT_NAMES], rows, classes=classes,
+              caption=f"({key}) {runs[0][1].case.label()}. Units in each cell; max |e|_ss over t >= "
+                      f"{runs[0][1].metrics.conditions['t_ss']:g} s; t_max_abs_e is the time of the peak.")
+
+
+def _activity_table(rep: Report, main: dict, keys: list[str]) -> None:
+    rows, classes = [], []
+    for key in keys:
+        for start in (ON_REF, OFFSET):
+            for (k, s, name), r in main.items():
+                if k != key or s != start or r.activity is None:
+                    continue
+                a = r.activity
+                rng = [f"{a['k_min'][j]:.4g}-{a['k_max'][j]:.4g}" if a["k_max"][j] != a["k_min"][j]
+                       else f"{a['k_min'][j]:.4g} (constant)" for j in range(4)]
+                share = [f"{100 * a['switching_share'][j]:.2g} %" for j in range(4)]
+                prop = [f"{100 * a['proportional_share'][j]:.2g} %" for j in range(4)]
+                rows.append([f"({key}) {'on-ref.' if start == ON_REF else 'offset'}", name, *rng, *share, *prop])
+                classes.append([""] * 2 + ["num"] * 12)
+    rep.table(["case, start", "controller", *[f"k range {jn} [1/s]" for jn in JOINT_NAMES],
+               *[f"switching share {jn}" for jn in JOINT_NAMES], *[f"proportional share {jn}" for jn in JOINT_NAMES]],
+              rows, classes=classes,
+              caption="k range: min-max over the run of the proportional gain in use (k_fuz for FSMC). Switching "
+                      "share: sum_k |(M^(q_k) Q exp(-alpha/|s_k|) sgn(s_k))_j| / sum_k |u_kj| (Q sgn(s_k) for SMC), "
+                      "M^ the controller's model's mass matrix at the recorded position, u the applied torque; "
+                      "proportional share: the same with k_k s_k.")
+
+
+def _pairs_table(rep: Report, main: dict, keys: list[str]) -> None:
+    rows = []
+    pairs = (("FSMC", "SMC-exp"), ("FSMC", "SMC"), ("SMC-exp", "SMC"))
+    for key in keys:
+        for start in (ON_REF, OFFSET):
+            for a, b in pairs:
+                ra, rb = main.get((key, start, a)), main.get((key, start, b))
+                if ra is None or rb is None:
+                    continue
+                cells = []
+                for metric in _PAIR_METRICS:
+                    out = [compare_outcome(ra.metrics[metric][j], rb.metrics[metric][j]) for j in range(4)]
+                    words = {"yes": a, "opposite": b, "tie": "="}
+                    cells.append(" ".join(f"{JOINT_NAMES[j]}:{words[o]}" for j, o in enumerate(out)))
+                rows.append([f"({key}) {'on-ref.' if start == ON_REF else 'offset'}", f"{a} vs {b}", *cells])
+    rep.table(["case, start", "pair", *[f"lower {m}" for m in _PAIR_METRICS]], rows,
+              caption=f"Which controller has the lower value, per joint; '=' where the two differ by less than "
+                      f"{100 * TIE_REL:g} %: indistinguishable in that case.")
+
+
+def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[str, str], decay: dict,
+         sens: dict) -> None:
+    g_rows = []
+    for pair in (("a", "d1"), ("c", "d2")):
+        for key in pair:
+            r = main.get((key, ON_REF, "FSMC"))
+            if r is not None:
+                g_rows.append([f"({key}) {r.case.label()}", *[_metric_cell(float(r.metrics['max_abs_e'][j]),
+                                                                             "max_abs_e", j) for j in range(4)]])
+    if g_rows:
+        rep.paragraph(
+            "Joint 3 (the quill) and gravity. The thesis's controllers multiply the gravity vector by zero "
+            "(appendix A2, A4) while its plant keeps it (+45 N on the quill; the rigid-body plant has -60 N). "
+            "The reaching law and the integral of the PID surface must absorb that force; with the exponential "
+            "law the switching term vanishes near s = 0, so s settles where k s balances it. Putting the gravity "
+            "term back (the diagnostic cases) removes the quill error. FSMC's max |e| over the whole run:")
+        rep.table(["case", *JOINT_NAMES], g_rows, classes=[[""] + ["num"] * 4] * len(g_rows))
+    b, c = main.get(("b", ON_REF, "FSMC")), main.get(("c", ON_REF, "FSMC"))
+    if b is not None and c is not None:
+        ratio = b.metrics["max_abs_e"] / np.maximum(c.metrics["max_abs_e"], 1e-300)
+        rep.paragraph(
+            f"The thesis's model on the real robot. In case (b) ({b.case.label()}) FSMC's max |e| is " +
+            ", ".join(f"{JOINT_NAMES[j]} {_metric_cell(float(b.metrics['max_abs_e'][j]), 'max_abs_e', j)}"
+                      for j in range(4)) +
+            f": {', '.join(f'{x:.3g}x' for x in ratio)} that of case (c) ({c.case.label()}). The thesis's "
+            "equations depart from rigid-body physics in ten ways (docs/model.md); a controller that inverts them "
+            "leaves the difference to its reaching law.")
+    better = [(c.key, o) for c, v in verdicts for o in v.outcomes if o.result == "better"]
+    if better:
+        rep.paragraph(
+            "Better than claimed. " + f"{len(better)} checks measure errors more than half a decade below the "
+            "thesis's stated order, e.g. " + "; ".join(f"{k} ({o.case}) {o.where}: {o.value}" for k, o in better[:6]) +
+            ". With a perfect model and no disturbance the sliding-mode laws reduce to computed torque, whose error "
+            "is set by the integrator and the sample period, not by the reaching law. The thesis's larger errors "
+            "point to a setup of its own (a different reference, solver or model) that it does not state.")
+    a = main.get((claim_keys[0], ON_REF, "FSMC"))
+    if a is not None and a.activity is not None:
+        act = a.activity
+        rep.paragraph(
+            f"Why the nominal case cannot tell SMC-exp from FSMC. In case ({claim_keys[0]}) FSMC's k_fuz stays "
+            "within " +
+            ", ".join(f"{JOINT_NAMES[j]} {act['k_min'][j]:.5g}-{act['k_max'][j]:.5g}" for j in range(4)) +
+            " 1/s and the switching term Q exp(-alpha/|s|) sgn(s) contributes " +
+            ", ".join(f"{100 * act['switching_share'][j]:.2g} %" for j in range(4)) +
+            " of |u|: with |s| far below alpha = 0.8, exp(-alpha/|s|) underflows, so FSMC acts as a fixed-gain "
+            "linear law. 'Less effort' and 'FSMC best' then credit the fuzzy and exponential design for what the "
+            "model feedforward does. The uncertainty scenario (u) is where these terms act (section Robust terms).")
+    rate_rows = []
+    for law, times in decay.items():
+        rate_rows.append([law] + [" ".join("-" if not np.isfinite(x) else f"{x * 1e3:.3g}" for x in times[j])
+                                  for j in range(4)])
+    if rate_rows:
+        rep.paragraph(
+            "Theorem 1 (finite-time reaching). exp(-alpha/|s|) vanishes faster than any power of |s| as s -> 0, so "
+            "near the surface s dot ~ -k s: s decays exponentially and never reaches 0 in finite time (V dot < 0 "
+            "holds, but is not enough). The reaching laws with the thesis's gains, integrated exactly from |s| = "
+            "1.5: time in ms to fall through each decade from 1 to 1e-8. FSMC's decade times settle to ln(10)/k_fuz "
+            "(exponential); sign-SMC's shrink tenfold per decade (finite time, eq. 3.15):")
+        rep.table(["law", *[f"{jn}: ms per decade" for jn in JOINT_NAMES]], rate_rows)
+    slopes = []
+    for key, per in sens.items():
+        for name, items in per.items():
+            items = sorted(items, key=lambda x: x[0])
+            x = np.array([c for c, _ in items])
+            slopes.append([f"({key})", name, *[float(loglog_slope(x, np.array([m["tv"][j] for _, m in items])))
+                                                for j in range(4)]])
+    if slopes:
+        rep.paragraph(
+            "Chattering and the control period. The total variation of sign-SMC's torque grows as 1/control_dt (a "
+            "switching torque changes sign every few samples), that of SMC-exp and FSMC does not depend on the "
+            "period: the ratio of the two is a property of the period, not of the laws, so the chattering claims are "
+            "judged on the HF power fraction at every period and on these slopes. Fitted p in TV ~ control_dt^p:")
+        rep.table(["case", "controller", *[f"p {jn}" for jn in JOINT_NAMES]], slopes, digits=2)
+
+
+def _alternatives(rep: Report, verdicts, alt_verdicts: dict) -> None:
+    names = list(alt_verdicts)
+    base = {c.key: v.status for c, v in alt_verdicts[names[0]]}
+    rows, classes = [], []
+    for c, _ in verdicts:
+        row, cls = [c.key], [""]
+        for name in names:
+            st = dict((cc.key, vv.status) for cc, vv in alt_verdicts[name])[c.key]
+            row.append(st)
+            cls.append(VERDICT_CLASS[st] + (" changed" if st != base[c.key] else ""))
+        rows.append(row)
+        classes.append(cls)
+    changed = sum("changed" in x for r in classes for x in r)
+    rep.table(["claim", *names], rows, classes=classes,
+              caption="Verdicts at the nominal control period (so that every column is judged on the same "
+                      f"evidence); outlined: a verdict that differs from the first column ({changed} in all).")
+    rep.paragraph("Variants: " + "; ".join(f"<b>{html.escape(k)}</b>: {html.escape(d)}" for k, (_, d) in
+                                           FSMC_VARIANTS.items()) +
+                  "; <b>sinusoid reference</b>: every controller on " + html.escape(_sinusoid_words()) + ".", raw=True)
+
+
+def _sinusoid_words() -> str:
+    js = SINUSOID_REFERENCE["joints"]
+    return ", ".join(f"{jn} = {j['offset']:g} + {j['amplitude']:g} sin(2 pi {j['frequency_hz']:g} t)"
+                     for jn, j in zip(JOINT_NAMES, js, strict=True)) + " (rad or m)"
+
+
+def build_report(*, verdicts, alt_verdicts, main, sens, specs, exps, labels, decay, figs, state, anim,
+                 timings) -> Report:
+    import numba
+    import scipy
+
+    from scara_control import __version__
+
+    claim_keys = [s.key for s in specs if s.role == "claims"]
+    diag_keys = [s.key for s in specs if s.role == "diagnostic"]
+    first = exps[(claim_keys[0], ON_REF)]
+    opts = first.options
+    rep = Report("scara-control: the thesis's claims, reproduced and checked")
+    short = {k: main[(k, ON_REF, first.controllers[0].name)].case.without_start().short() for k in claim_keys}
+    rep.abstract(_abstract(verdicts, labels, short, main, claim_keys), raw=True)
+
+    rep.heading("Verdicts", anchor="verdicts")
+    rep.paragraph(
+        "Every verdict is computed from the metrics by the rule shown under Details; nothing is typed in. Verdict "
+        "words: holds (everywhere), holds in part (the breakdown lists where), does not hold, contradicted (the "
+        "opposite is measured in most checks), not testable (no data, or indistinguishable everywhere). 'Of order "
+        "10^k' means within half a decade of 10^k; a value below that range is reported as better than claimed and "
+        "flagged, not passed.")
+    _verdict_table(rep, verdicts, claim_keys, labels)
+
+    rep.heading("Cases and conditions", anchor="cases")
+    rows = [[f"({s.key})", labels[s.key], s.role, s.preset] for s in specs]
+    rep.table(["case", "what it is (generated from the built objects)", "role", "preset"], rows)
+    rep.paragraph(
+        f"Each case runs from two starts: on the reference (q0 = q_d(0), qd0 = qd_d(0)) and with "
+        f"{main[(claim_keys[0], OFFSET, first.controllers[0].name)].case.start} at rest. dt = {opts.dt:g} s "
+        f"({opts.integrator}), control_dt = {opts.sample_period:g} s (zero-order hold), t_final = {first.t_final:g} s; "
+        f"steady window t >= {first.metrics.window_start(0.0, first.t_final):g} s (the quintic ends at 1.5 s; "
+        f"default {T_SS:g} s); reference: {main[(claim_keys[0], ON_REF, first.controllers[0].name)].case.reference}. "
+        "Controllers with the thesis's gains (ch. 5). Where the thesis is silent, our choices are documented in "
+        "docs/choices.md, docs/fuzzy.md and docs/model.md.", cls="note")
+
+    rep.heading("Why some claims do not reproduce", anchor="why")
+    _why(rep, main, verdicts, claim_keys, labels, decay, {k: sens[k] for k in claim_keys if k in sens})
+    rep.figures(figs.get("why", []))
+
+    rep.heading("Robust terms: how much the switching and fuzzy parts act", anchor="robust")
+    _activity_table(rep, main, claim_keys + diag_keys)
+    rep.figures(figs.get("robust", []))
+    rep.heading("Indistinguishable controllers", level=3, anchor="pairs")
+    _pairs_table(rep, main, claim_keys)
+
+    rep.heading("Metrics per case: transient and steady state", anchor="metrics")
+    for key in claim_keys + diag_keys:
+        rep.heading(f"Case ({key})", level=3, anchor=f"case-{key}")
+        for start in (ON_REF, OFFSET):
+            _case_tables(rep, main, key, start)
+    rep.heading("Comparison figures", level=3, anchor="compare")
+    rep.figures(figs.get("compare", []))
+
+    rep.heading("Chattering and the control period", anchor="sensitivity")
+    rows = []
+    for key, per in sens.items():
+        if "SMC" not in per:
+            continue
+        base = {c: m for c, m in per["SMC"]}
+        for name in ("SMC-exp", "FSMC"):
+            for cdt, m in sorted(per.get(name, []), key=lambda x: x[0]):
+                if cdt in base:
+                    ratio = base[cdt]["tv"] / np.maximum(m["tv"], 1e-300)
+                    rows.append([f"({key})", name, f"{cdt:g}", *[float(x) for x in ratio],
+                                 float(np.nanmax(m["hf_power_fraction"]))])
+    rep.table(["case", "controller", "control_dt [s]", *[f"TV(SMC)/TV {jn}" for jn in JOINT_NAMES],
+               "max HF fraction"], rows,
+              caption="Ratio of the total variation of sign-SMC's torque to that of SMC-exp and FSMC, per control "
+                      "period, on-reference start; it grows as 1/control_dt (slopes in 'Why some claims do not "
+                      "reproduce').")
+    rep.figures(figs.get("sensitivity", []))
+
+    rep.heading("Sensitivity to what the thesis leaves open", anchor="alternatives")
+    _alternatives(rep, verdicts, alt_verdicts)
+
+    rep.heading("Thesis figure equivalents", anchor="figures")
+    rep.paragraph(f"Chapter 5 figures, case ({claim_keys[0]}): {labels[claim_keys[0]]}, on-reference start.")
+    rep.figures(figs.get("thesis", []))
+    rep.heading("Fuzzy gain", level=3, anchor="fuzzy")
+    rep.figures(figs.get("fuzzy", []))
+    if anim is not None:
+        rep.figures([FigureRef(anim, "FSMC, top and side views", wide=True)])
+
+    rep.heading("Details of every verdict", anchor="details")
+    _details(rep, verdicts)
+
+    rep.heading("Reproducibility", anchor="repro")
+    rep.paragraph(
+        f"scara-control {__version__}, numpy {np.__version__}, scipy {scipy.__version__}, numba {numba.__version__}, "
+        f"Python {platform.python_version()}, {platform.machine()}. Command: <code>scara reproduce</code>. Configs: "
+        "the package presets " + ", ".join(f"<code>{html.escape(p)}.toml</code>" for p in
+                                           dict.fromkeys(s.preset for s in specs)) +
+        ". Raw data next to this file: metrics.csv, sensitivity.csv, alternatives.csv, robust_terms.csv, "
+        f"claims.json, runs/*.npz. Time: build {timings.get('build', 0):.1f} s, simulations "
+        f"{timings.get('simulate', 0):.1f} s, tables {timings.get('tables', 0):.1f} s, figures "
+        f"{timings.get('figures', 0):.1f} s.", raw=True)
+    return rep
