@@ -251,7 +251,10 @@ def compare(results: Sequence[Any], signal: str = "e", *, joints: Sequence[int] 
                 _line(ax, r.t, y, lw=0.9, color=controller_color(r.label, i), label=r.label,
                       ls=_STYLES[i % len(_STYLES)])
         lab = ylabel.format(j=j + 1, f=_FORCE[j], u=JOINT_UNITS[j], jn=JOINT_NAMES[j])
-        ax.set_ylabel(f"|{lab}|" if logy else lab, fontsize=8)
+        if logy:  # |e1| [rad]: the bars around the symbol, not the unit
+            sym, _, unit = lab.partition(" [")
+            lab = f"|{sym}| [{unit}"
+        ax.set_ylabel(lab, fontsize=8)
         ax.set_xlabel("t [s]", fontsize=8)
         ax.grid(True, alpha=0.3)
     for ax in axes[len(joints):]:

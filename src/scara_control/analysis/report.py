@@ -40,13 +40,13 @@ nav.toc { background: #fafafa; border: 1px solid #ddd; padding: .4em 1.2em; marg
 nav.toc ol { margin: .2em 0; padding-left: 1.4em; } nav.toc li { margin: .1em 0; }
 .grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(600px, 1fr)); gap: 14px; margin: .8em 0; }
 figure { margin: 0; background: #fff; }
-figure.wide { grid-column: 1 / -1; }
+figure.wide { grid-column: 1 / -1; justify-self: center; width: 100%; }
 figure a.zoom { display: block; cursor: zoom-in; }
 figure img, figure svg { width: 100%; height: auto; border: 1px solid #ddd; display: block; }
 figcaption { font-size: 0.85em; color: #444; margin-top: .25em; }
 figure a.close { display: none; }
-figure:target { position: fixed; inset: 1.5vh 1.5vw; z-index: 100; overflow: auto; padding: .8em 1em;
-                box-shadow: 0 0 0 100vmax rgba(0, 0, 0, .55); border-radius: 4px; }
+figure:target { position: fixed; inset: 1.5vh 1.5vw; max-width: none !important; z-index: 100; overflow: auto;
+                padding: .8em 1em; box-shadow: 0 0 0 100vmax rgba(0, 0, 0, .55); border-radius: 4px; }
 figure:target a.zoom { cursor: default; }
 figure:target a.close { display: inline-block; position: sticky; top: 0; float: right; background: #333; color: #fff;
                         padding: .15em .7em; border-radius: 3px; text-decoration: none; z-index: 2; }
@@ -56,11 +56,13 @@ code { background: #f3f3f3; padding: 0 3px; }
 
 @dataclass(frozen=True)
 class FigureRef:
-    """A figure file on disk and its caption (``wide``: spans the page width)."""
+    """A figure file on disk and its caption (``wide``: spans the page width; ``width_in``: its
+    natural width in inches, the widest it is shown, 96 CSS px per inch)."""
 
     path: Path
     caption: str
     wide: bool = False
+    width_in: float | None = None
 
 
 _ID = re.compile(r'id="([^"]+)"')
@@ -157,7 +159,8 @@ class Report:
                 b64 = base64.b64encode(data).decode()
                 body = f'<a href="data:application/pdf;base64,{b64}">{Path(f.path).name}</a>'
             cls = ' class="wide"' if f.wide else ""
-            items.append(f'<span id="at-fig-{n}"></span><figure id="fig-{n}"{cls}>'
+            style = f' style="max-width: {96 * f.width_in:.0f}px"' if f.width_in else ""
+            items.append(f'<span id="at-fig-{n}"></span><figure id="fig-{n}"{cls}{style}>'
                          f'<a class="close" href="#at-fig-{n}">close</a>'
                          f'<a class="zoom" href="#fig-{n}" title="click to enlarge">{body}</a>'
                          f"<figcaption><b>Figure {n}.</b> {html.escape(f.caption)}</figcaption></figure>")

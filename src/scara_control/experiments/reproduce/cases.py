@@ -57,7 +57,7 @@ class CaseSpec:
 CASE_MATRIX: tuple[CaseSpec, ...] = (
     CaseSpec("a", "thesis", sensitivity=True),
     CaseSpec("b", "thesis-real-robot", sensitivity=True),
-    CaseSpec("c", "thesis-matched", sensitivity=True),
+    CaseSpec("c", "thesis-matched"),
     CaseSpec("d1", "thesis", {"controllers[*].gravity": True}, role="diagnostic"),
     CaseSpec("d2", "thesis-gravity", role="diagnostic"),
     CaseSpec("u", "thesis-uncertain"),

@@ -27,8 +27,9 @@ from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 __all__ = ["FigureTask", "figure_tasks", "render_all", "save_figure", "PNG_DPI", "THESIS_FIGURES",
            "torque_overlap", "TORQUE_OVERLAP_REL"]
 
-PNG_DPI = 200
-"""PNG resolution: a 10 in figure is 2000 px, >= 150 px per inch when shown 1250 px wide."""
+PNG_DPI = 150
+"""PNG resolution; the report never shows a figure wider than its natural size (``width_in`` x 96
+CSS px), so it keeps >= 150 px per displayed inch (enlarged on click, it may be upscaled)."""
 THESIS_FIGURES = {
     "SMC": {"torque": "5.1-5.2", "sliding": "5.3", "tracking": "5.4-5.11", "velocity": "5.12-5.19"},
     "SMC-exp": {"torque": "5.20-5.21", "sliding": "-", "tracking": "5.22-5.29", "velocity": "5.30-5.37"},
@@ -322,12 +323,12 @@ def figure_tasks(state: FigureState, *, thesis_case: str, compare_cases: tuple[s
     return tasks
 
 
-def _render(args: tuple[int, str, str]) -> tuple[int, Path]:
+def _render(args: tuple[int, str, str]) -> tuple[int, Path, float]:
     i, folder, fmt = args
     st = _STATE["current"]
     task = st.tasks[i]  # type: ignore[attr-defined]
     fig = task.build({"state": st, "thesis_case": st.thesis_case})  # type: ignore[attr-defined]
-    return i, save_figure(fig, Path(folder) / task.name, fmt)
+    return i, save_figure(fig, Path(folder) / task.name, fmt), float(fig.get_size_inches()[0])
 
 
 def render_all(state: FigureState, tasks: list[FigureTask], folder: Path, fmt: str, *, thesis_case: str,
@@ -338,19 +339,20 @@ def render_all(state: FigureState, tasks: list[FigureTask], folder: Path, fmt: s
     state.thesis_case = thesis_case  # type: ignore[attr-defined]
     _STATE["current"] = state
     paths: dict[int, Path] = {}
+    widths: dict[int, float] = {}
     jobs = [(i, str(folder), fmt) for i in range(len(tasks))]
     try:
         if workers > 1 and "fork" in mp.get_all_start_methods() and len(tasks) > 1:
             with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
                 futures = [pool.submit(_render, j) for j in jobs]
                 for f in as_completed(futures):
-                    i, p = f.result()
+                    i, p, widths[i] = f.result()
                     paths[i] = p
                     if on_done:
                         on_done(tasks[i].name)
         else:
             for j in jobs:
-                i, p = _render(j)
+                i, p, widths[i] = _render(j)
                 paths[i] = p
                 if on_done:
                     on_done(tasks[i].name)
@@ -358,5 +360,5 @@ def render_all(state: FigureState, tasks: list[FigureTask], folder: Path, fmt: s
         _STATE.clear()
     out: dict[str, list[FigureRef]] = {}
     for i, t in enumerate(tasks):
-        out.setdefault(t.section, []).append(FigureRef(paths[i], t.caption, wide=t.wide))
+        out.setdefault(t.section, []).append(FigureRef(paths[i], t.caption, wide=t.wide, width_in=widths.get(i)))
     return out

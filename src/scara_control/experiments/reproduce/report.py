@@ -256,15 +256,21 @@ def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[
     a = main.get((claim_keys[0], ON_REF, "FSMC"))
     if a is not None and a.activity is not None:
         act = a.activity
+        span = (act["k_max"] - act["k_min"]) / np.maximum(act["k_max"], 1e-300)
+        idle = [JOINT_NAMES[j] for j in range(4) if span[j] < TIE_REL and act["switching_share"][j] < TIE_REL]
+        busy = [JOINT_NAMES[j] for j in range(4) if JOINT_NAMES[j] not in idle]
         rep.paragraph(
             f"Why the nominal case cannot tell SMC-exp from FSMC. In case ({claim_keys[0]}) FSMC's k_fuz stays "
-            "within " +
-            ", ".join(f"{JOINT_NAMES[j]} {act['k_min'][j]:.5g}-{act['k_max'][j]:.5g}" for j in range(4)) +
+            "within " + ", ".join(f"{JOINT_NAMES[j]} {act['k_min'][j]:.5g}-{act['k_max'][j]:.5g}" for j in range(4)) +
             " 1/s and the switching term Q exp(-alpha/|s|) sgn(s) contributes " +
-            ", ".join(f"{100 * act['switching_share'][j]:.2g} %" for j in range(4)) +
-            " of |u|: with |s| far below alpha = 0.8, exp(-alpha/|s|) underflows, so FSMC acts as a fixed-gain "
-            "linear law. 'Less effort' and 'FSMC best' then credit the fuzzy and exponential design for what the "
-            "model feedforward does. The uncertainty scenario (u) is where these terms act (section Robust terms).")
+            ", ".join(f"{JOINT_NAMES[j]} {100 * act['switching_share'][j]:.2g} %" for j in range(4)) + " of |u|. " +
+            (f"On {', '.join(idle)} k_fuz varies by less than {100 * TIE_REL:g} % and the switching term gives less "
+             f"than {100 * TIE_REL:g} % of |u|: |s| stays far below alpha = 0.8, exp(-alpha/|s|) underflows, and "
+             "FSMC acts as a fixed-gain linear law on the model's feedforward. 'Less effort' and 'FSMC best' there "
+             "credit the fuzzy and exponential design for what the model feedforward does. " if idle else "") +
+            (f"On {', '.join(busy)} the terms act (an unmodelled force: the dropped gravity term, or the model "
+             "error). " if busy else "") +
+            "The uncertainty scenario (u) is where they act on every joint (section Robust terms).")
     rate_rows = []
     for law, times in decay.items():
         rate_rows.append([law] + [" ".join("-" if not np.isfinite(x) else f"{x * 1e3:.3g}" for x in times[j])
