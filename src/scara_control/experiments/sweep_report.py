@@ -28,8 +28,9 @@ from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogLocator, NullLocator
 
-from scara_control.analysis.plots import fixed_layout
+from scara_control.analysis.plots import controller_color, fixed_layout
 from scara_control.analysis.report import FigureRef, Report
+from scara_control.analysis.statistics import parameter_unit, sweep_statistics
 from scara_control.experiments.config import file_stem
 from scara_control.metrics import METRIC_INFO, metric_unit
 from scara_control.model.params import JOINT_NAMES
@@ -228,8 +229,8 @@ def plot_vs_parameter(runs: Any, param: Any, metrics: tuple[str, ...], controlle
                     continue
                 centers, per = stats[c]
                 st = per[m, jn]
-                ax.fill_between(centers, st[:, 0], st[:, 2], color=f"C{k}", alpha=0.18, lw=0)
-                ax.plot(centers, st[:, 1], color=f"C{k}", lw=1.2, label=c)
+                ax.fill_between(centers, st[:, 0], st[:, 2], color=controller_color(c, k), alpha=0.18, lw=0)
+                ax.plot(centers, st[:, 1], color=controller_color(c, k), lw=1.2, label=c)
                 bands.append(st.ravel())
             if _log_axis(bands):
                 _log_y(ax)
@@ -239,7 +240,7 @@ def plot_vs_parameter(runs: Any, param: Any, metrics: tuple[str, ...], controlle
             ax.tick_params(labelsize=7)
             ax.grid(True, alpha=0.3)
     for ax in axes[-1]:
-        ax.set_xlabel(param.key, fontsize=7)
+        ax.set_xlabel(f"{param.key} [{parameter_unit(param.key)}]", fontsize=7)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     height = fig.get_size_inches()[1]
     fig.legend(handles, labels, loc="upper left", bbox_to_anchor=(0.06, 1 - 0.3 / height), ncol=len(controllers),
@@ -341,12 +342,16 @@ def write_outputs(sweep: Any, runs: Any, out: Path, *, wall_time_s: float | None
     md_path = out / "summary.md"
     md_path.write_text(_markdown(sweep, summary, fails), encoding="utf-8")
     refs = _figures(sweep, runs, out)
+    stats = sweep_statistics(runs, names, metrics, [p.key for p in sweep.spec.parameters if p.numeric],
+                             seed=sweep.spec.seed)
 
     rep = Report(f"Sweep {sweep.name}")
+    rep.abstract(stats.conclusions)
     for text in _overview(sweep):
         rep.paragraph(text)
     if wall_time_s is not None:
         rep.paragraph(f"Wall time up to the report: {wall_time_s:.1f} s.", cls="note")
+    stats.add_to_report(rep)
     rep.heading("Parameters")
     rep.table(["key", "values"], [[p.key, p.label()] for p in sweep.spec.parameters] or [["(none)", ""]])
     rep.heading("Failures")
@@ -362,7 +367,7 @@ def write_outputs(sweep: Any, runs: Any, out: Path, *, wall_time_s: float | None
     rep.heading("Figures")
     rep.figures(refs)
     html_path = rep.write(out / "report.html")
-    return summary, [csv_path, md_path, *(r.path for r in refs), html_path]
+    return summary, [csv_path, md_path, *stats.write_csv(out), *(r.path for r in refs), html_path]
 
 
 def print_summary(output: Any) -> None:
@@ -384,6 +389,7 @@ def print_summary(output: Any) -> None:
                       *(f"{v:.3g}" for v in med))
     console = Console()
     console.print(table)
-    console.print(f"wrote {output.out_dir / 'runs.parquet'}, summary.csv/.md, {len(output.paths) - 4} figures and "
+    n_figures = sum(p.parent.name == "figures" for p in output.paths)
+    console.print(f"wrote {output.out_dir / 'runs.parquet'}, summary.csv/.md, {n_figures} figures and "
                   f"report.html to {output.out_dir} in {output.wall_time_s:.1f} s "
                   f"({output.chunks_run} chunks run, {output.chunks_resumed} resumed)")
