@@ -94,7 +94,7 @@ def test_conclusions_say_where_the_sweep_contradicts_the_thesis():
     t = runs_table({"SMC": base, "SMC-exp": base * 3, "FSMC": base * 30})  # sign-SMC best: against the thesis
     st = S.sweep_statistics(t, ("SMC", "SMC-exp", "FSMC"), ("max_abs_e",), ())
     assert "contradicts the thesis's ranking" in st.conclusions
-    assert "SMC beats FSMC on max_abs_e q1" in st.conclusions
+    assert "SMC beats FSMC on max_abs_e (q1" in st.conclusions
     ok = runs_table({"SMC": base * 30, "SMC-exp": base * 3, "FSMC": base})
     assert "agrees with the thesis's ranking" in S.sweep_statistics(ok, ("SMC", "SMC-exp", "FSMC"), ("max_abs_e",),
                                                                      ()).conclusions

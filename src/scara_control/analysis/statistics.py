@@ -45,6 +45,8 @@ ALPHA = 0.05
 BETTER, WORSE, NO_DIFFERENCE = "significantly better", "significantly worse", "no detectable difference"
 THESIS_RANKING = ("FSMC", "SMC-exp", "SMC")
 """The thesis's ranking, best first: FSMC's errors and effort lowest (ch. 5, ch. 6)."""
+CONFOUNDING_RHO = 0.3
+"""Sampled parameters correlated this much (or significantly, after correction) are flagged as confounded."""
 MIN_N = 10
 """Below this many completed runs a confidence interval or a correlation is flagged as unreliable."""
 
@@ -118,7 +120,7 @@ def paired(runs: Any, controllers: Sequence[str], metrics: Sequence[str], *, alp
     rows ``{a, b, metric, joint, n, median_diff, p, p_adj, verdict}`` where ``median_diff`` is the
     median of ``a - b`` and the verdict says whether ``a`` is significantly better (lower) or worse
     than ``b`` after the Benjamini-Hochberg correction over all rows."""
-    from scipy.stats import false_discovery_control, wilcoxon
+    from scipy.stats import wilcoxon
 
     by = {c: _ok(runs, c).set_index("sample") for c in controllers}
     rows = []
@@ -138,13 +140,9 @@ def paired(runs: Any, controllers: Sequence[str], metrics: Sequence[str], *, alp
                             p = float(wilcoxon(d, zero_method="zsplit").pvalue)
                     rows.append({"a": a, "b": b, "metric": m, "joint": jn, "n": int(d.size),
                                  "median_diff": float(np.median(d)) if d.size else math.nan, "p": p})
-    ps = np.array([r["p"] for r in rows])
-    finite = np.isfinite(ps)
-    adj = np.full(ps.shape, math.nan)
-    if finite.any():
-        adj[finite] = false_discovery_control(ps[finite], method="bh")
-    for r, pa in zip(rows, adj, strict=True):
-        r["p_adj"] = float(pa)
+    _bh(rows)
+    for r in rows:
+        pa = r["p_adj"]
         if math.isfinite(pa) and pa < alpha:
             r["verdict"] = BETTER if r["median_diff"] < 0 else WORSE
         else:
@@ -166,8 +164,9 @@ def critical_rho(n: int, alpha: float = ALPHA) -> float:
 
 def sensitivity(runs: Any, parameters: Sequence[str], controllers: Sequence[str], metrics: Sequence[str]
                 ) -> list[dict]:
-    """Rows ``{parameter, controller, metric, joint, n, rho, p}``: Spearman's rank correlation of
-    the metric with the parameter over the completed runs of the controller."""
+    """Rows ``{parameter, controller, metric, joint, n, rho, p, p_adj}``: Spearman's rank
+    correlation of the metric with the parameter over the completed runs of the controller
+    (``p_adj``: Benjamini-Hochberg over all rows)."""
     from scipy.stats import spearmanr
 
     rows = []
@@ -185,13 +184,14 @@ def sensitivity(runs: Any, parameters: Sequence[str], controllers: Sequence[str]
                         rho, p = float(res.statistic), float(res.pvalue)
                     rows.append({"parameter": key, "controller": c, "metric": m, "joint": jn,
                                  "n": int(keep.sum()), "rho": rho, "p": p})
+    _bh(rows)
     return rows
 
 
 def parameter_correlations(runs: Any, parameters: Sequence[str]) -> list[dict]:
     """Spearman's rho between every pair of swept parameters over the samples: in a Monte Carlo
     sweep they are independent by design, so a significant rho is chance, and the two parameters'
-    effects are confounded at this n."""
+    effects are confounded at this n. ``p_adj`` is corrected over the pairs (Benjamini-Hochberg)."""
     from scipy.stats import spearmanr
 
     samples = runs.drop_duplicates("sample")
@@ -205,7 +205,21 @@ def parameter_correlations(runs: Any, parameters: Sequence[str]) -> list[dict]:
                 res = spearmanr(x[keep], y[keep])
                 rho, p = float(res.statistic), float(res.pvalue)
             rows.append({"a": a, "b": b, "n": int(keep.sum()), "rho": rho, "p": p})
+    _bh(rows)
     return rows
+
+
+def _bh(rows: list[dict]) -> None:
+    """Add ``p_adj``: Benjamini-Hochberg over the rows' finite ``p``."""
+    from scipy.stats import false_discovery_control
+
+    ps = np.array([r["p"] for r in rows], dtype=float)
+    adj = np.full(ps.shape, math.nan)
+    ok = np.isfinite(ps)
+    if ok.any():
+        adj[ok] = false_discovery_control(ps[ok], method="bh")
+    for r, pa in zip(rows, adj, strict=True):
+        r["p_adj"] = float(pa)
 
 
 # ============================================================================ words
@@ -229,10 +243,11 @@ def warnings_for(med: list[dict], pairs: list[dict], corr: list[dict], n_samples
         out.append(f"With n = {n_samples} samples a rank correlation below |rho| = {rc:.2f} is not distinguishable "
                    "from zero at 5 %: weaker sensitivities are not shown to exist.")
     for r in corr:
-        if math.isfinite(r["p"]) and r["p"] < ALPHA:
-            out.append(f"The sampled {r['a']} and {r['b']} are correlated by chance (rho = {r['rho']:.2f}, p = "
-                       f"{r['p']:.2g}, n = {r['n']}): their effects are confounded; a trend against one may be the "
-                       "other's. More samples (or a space-filling design) separate them.")
+        strong = math.isfinite(r["rho"]) and abs(r["rho"]) >= CONFOUNDING_RHO
+        if (math.isfinite(r["p_adj"]) and r["p_adj"] < ALPHA) or strong:
+            out.append(f"The sampled {r['a']} and {r['b']} are correlated by chance (rho = {r['rho']:.2f}, corrected "
+                       f"p = {r['p_adj']:.2g}, n = {r['n']}): their effects are confounded; a trend against one may be "
+                       "the other's. More samples (or a space-filling design) separate them.")
     return out
 
 
@@ -256,18 +271,23 @@ def conclusions(med: list[dict], pairs: list[dict], sens: list[dict], *, ranking
     m_of = {(r["controller"], r["metric"], r["joint"]): r for r in med}
     parts = []
     if contradict:
-        items = []
-        for r in contradict[:8]:
+        groups: dict[tuple[str, str, str], list[str]] = {}
+        for r in contradict:
             worse, better = (r["a"], r["b"]) if r["verdict"] == WORSE else (r["b"], r["a"])
             mw, mb = m_of.get((worse, r["metric"], r["joint"])), m_of.get((better, r["metric"], r["joint"]))
-            detail = ""
+            detail = r["joint"]
             if mw and mb:
-                detail = (f" (median {mb['median']:.3g} [{mb['ci_low']:.3g}, {mb['ci_high']:.3g}] against "
-                          f"{mw['median']:.3g} [{mw['ci_low']:.3g}, {mw['ci_high']:.3g}] {mw['unit']})")
-            items.append(f"{better} beats {worse} on {r['metric']} {r['joint']}{detail}")
-        more = f", and {len(contradict) - 8} more" if len(contradict) > 8 else ""
-        parts.append(f"The sweep contradicts the thesis's ranking ({' < '.join(ranking)}) in {len(contradict)} of "
-                     f"{len(contradict) + len(agree) + unclear} paired comparisons: " + "; ".join(items) + more + ".")
+                detail += (f" {mb['median']:.3g} [{mb['ci_low']:.3g}, {mb['ci_high']:.3g}] vs {mw['median']:.3g} "
+                           f"[{mw['ci_low']:.3g}, {mw['ci_high']:.3g}] {mw['unit']}")
+            groups.setdefault((better, worse, r["metric"]), []).append(detail)
+        # the thesis's proposed controller first, then in the order of the metrics
+        metric_order = {m: i for i, m in enumerate(dict.fromkeys(r["metric"] for r in med))}
+        order = sorted(groups, key=lambda g: (ranking[0] not in g[:2], metric_order.get(g[2], 0)))
+        items = [f"{b} beats {w} on {m} ({'; '.join(groups[(b, w, m)])})" for b, w, m in order[:6]]
+        more = f"; and {len(order) - 6} more (controller pair, metric)" if len(order) > 6 else ""
+        parts.append(f"The sweep contradicts the thesis's ranking ({' < '.join(ranking)}, lower is better) in "
+                     f"{len(contradict)} of {len(contradict) + len(agree) + unclear} paired comparisons (medians "
+                     "[95 % CI]): " + "; ".join(items) + more + ".")
     elif agree:
         parts.append(f"Where the paired tests detect a difference ({len(agree)} of {len(agree) + unclear}), it agrees "
                      f"with the thesis's ranking ({' < '.join(ranking)}).")
@@ -275,12 +295,12 @@ def conclusions(med: list[dict], pairs: list[dict], sens: list[dict], *, ranking
         parts.append("The paired tests detect no difference between the controllers at this n.")
     if agree and contradict:
         parts.append(f"It agrees in {len(agree)}; {unclear} show no detectable difference.")
-    strong = sorted((r for r in sens if math.isfinite(r["rho"]) and math.isfinite(r["p"]) and r["p"] < ALPHA),
+    strong = sorted((r for r in sens if math.isfinite(r["rho"]) and math.isfinite(r["p_adj"]) and r["p_adj"] < ALPHA),
                     key=lambda r: -abs(r["rho"]))
     if strong:
         top = "; ".join(f"{r['metric']} {r['joint']} of {r['controller']} with {r['parameter']} (rho = {r['rho']:+.2f})"
                         for r in strong[:5])
-        parts.append(f"The strongest significant sensitivities (Spearman, n = {n_samples}): {top}.")
+        parts.append(f"The strongest significant sensitivities (Spearman, n = {n_samples}, corrected): {top}.")
     else:
         parts.append(f"No metric correlates significantly with a swept parameter at n = {n_samples}.")
     return " ".join(parts)
@@ -338,12 +358,13 @@ class SweepStatistics:
         rep.table(["pair", "metric", "joint", "n", "median of a - b", "p (Wilcoxon)", "p (BH-corrected)", "verdict"],
                   rows, caption="Wilcoxon signed-rank test of the paired differences; lower is better.")
         rep.heading("Sensitivity to the swept parameters", anchor="spearman")
-        rows = [[r["parameter"], r["controller"], r["metric"], r["joint"], r["n"], r["rho"], r["p"]]
+        rows = [[r["parameter"], r["controller"], r["metric"], r["joint"], r["n"], r["rho"], r["p"], r["p_adj"]]
                 for r in self.sensitivity]
-        rep.table(["parameter", "controller", "metric", "joint", "n", "Spearman rho", "p"], rows, digits=2)
+        rep.table(["parameter", "controller", "metric", "joint", "n", "Spearman rho", "p", "p (BH-corrected)"], rows,
+                  digits=2)
         if self.parameter_correlations:
-            rows = [[r["a"], r["b"], r["n"], r["rho"], r["p"]] for r in self.parameter_correlations]
-            rep.table(["parameter", "parameter", "n", "rho", "p"], rows, digits=2,
+            rows = [[r["a"], r["b"], r["n"], r["rho"], r["p"], r["p_adj"]] for r in self.parameter_correlations]
+            rep.table(["parameter", "parameter", "n", "rho", "p", "p (BH-corrected)"], rows, digits=2,
                       caption="Rank correlation of the swept parameters with each other over the samples "
                               "(independent by design; a significant rho is chance, and confounds their effects).")
 

@@ -358,6 +358,7 @@ def write_outputs(sweep: Any, runs: Any, out: Path, *, wall_time_s: float | None
     rep.table(["controller", "runs", "failed", "failure rate", "reasons (count)", "median t_fail [s]"],
               [[f["controller"], f["runs"], f["failed"], f"{f['failure_rate']:.1%}",
                 _reasons_text(f["reasons"]) or "-", f["median_fail_time"]] for f in fails])
+    rep.heading("Summary statistics")
     for m in metrics:
         rep.heading(f"{m}: {METRIC_INFO[m][1]}", level=3)
         sub = summary[summary["metric"] == m]
