@@ -65,8 +65,8 @@ def state():
 def test_every_report_figure_keeps_its_text_on_the_canvas(state):
     tasks = F.figure_tasks(state, thesis_case="a", compare_cases=("a", "b", "u"))
     names = {t.name for t in tasks}
-    assert {"thesis_FSMC_torque", "compare_b_on-reference_u", "sensitivity_tv", "fsmc_gain", "membership",
-            "fuzzy_gain"} <= names
+    assert {"thesis_FSMC_effort", "thesis_SMC_errors", "compare_b_on-reference_u", "sensitivity_tv", "fsmc_gain",
+            "membership", "fuzzy_gain"} <= names
     for task in tasks:
         check_figure(task.build({"state": state, "thesis_case": "a"}), task.name)
 

@@ -110,7 +110,7 @@ def test_changing_the_controllers_model_changes_every_label(tmp_path):
         rows = _csv(out.report.parent / "metrics.csv")
         assert {r["controller_model"] for r in rows} == {short.split()[0]}
         assert all(words in r["case"] for r in rows)
-        svg = (out.report.parent / "figures" / "thesis_FSMC_torque.svg").read_text()
+        svg = (out.report.parent / "figures" / "thesis_FSMC_effort.svg").read_text()
         assert f"thesis plant, {short}" in svg  # the figure's title (SVG text)
         assert json.loads((out.report.parent / "claims.json").read_text())["cases"]["x"].startswith(
             f"thesis plant; {words}")

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import NullLocator
+from matplotlib.ticker import FuncFormatter, NullLocator
 
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
@@ -53,10 +53,10 @@ _FORCE = FORCE_UNITS
 
 
 MAX_POINTS = 2000
-"""Lines with more samples are drawn decimated: the sample in the middle of each of
-``MAX_POINTS // 2`` bins, and the bin's min-max band filled in the line's colour (visually the same
-at figure resolution; a chattering torque of 40 000 samples otherwise dominates rendering time
-and the size of an SVG)."""
+"""Lines with more samples are drawn decimated over ``MAX_POINTS // 2`` bins: each bin's min-max
+band filled in the line's colour, and the band's centre as the line (for a smooth signal the two
+coincide with it; for a chattering torque the band is the chattering and its centre the equivalent
+control). A torque of 40 000 samples otherwise dominates rendering time and the size of an SVG."""
 
 
 def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -75,6 +75,8 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tupl
     yy = np.column_stack([lo, hi]).ravel()
     return tt, yy
 
+
+_LOG_LABELS = FuncFormatter(lambda v, _: f"{v:.0e}".replace("e-0", "e-").replace("e+0", "e") if v > 0 else "")
 
 LOG_FLOOR = 1e-15
 """Smallest magnitude drawn on log axes (rounding level of the signals); exact zeros are gaps."""
@@ -102,6 +104,7 @@ def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, log: bool = False, 
         if n > MAX_POINTS:
             t, _, _, a = _bins(t, a, MAX_POINTS // 2)
         ax.semilogy(t, np.where(a >= LOG_FLOOR, a, np.nan), *args, **kw)
+        ax.yaxis.set_major_formatter(_LOG_LABELS)  # "1e-07": no mathtext to lay out for every tick
         lo, hi = ax.get_ylim()
         if hi / max(lo, 1e-300) > 1e6:  # many decades: minor ticks only cost (and clutter)
             ax.yaxis.set_minor_locator(NullLocator())
@@ -109,8 +112,8 @@ def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, log: bool = False, 
     if n <= MAX_POINTS:
         ax.plot(t, y, *args, **kw)
         return
-    tb, mid, lo, hi = _bins(t, y, MAX_POINTS // 2)
-    (line,) = ax.plot(tb, mid, *args, **kw)
+    tb, _, lo, hi = _bins(t, y, MAX_POINTS // 2)
+    (line,) = ax.plot(tb, 0.5 * (lo + hi), *args, **kw)
     ax.fill_between(tb, lo, hi, color=line.get_color(), alpha=0.45, lw=0)
 
 

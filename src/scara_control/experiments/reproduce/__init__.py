@@ -82,6 +82,14 @@ class _Progress:
             self.bar.stop()
 
 
+def _cpu() -> float:
+    """CPU seconds (user + system) of this process and its finished children (the figure workers)."""
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def run_name(key: str, start: str, controller: str) -> str:
     """The ``run`` column of metrics.csv and the stem of runs/*.npz: case key, start, controller."""
     return f"{key}/{start}/{controller}"
@@ -170,7 +178,7 @@ def reproduce(
     progress = _Progress(quiet, len(jobs) + 4)
     try:
         # -------------------------------------------------------------- simulate
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), _cpu()
 
         def done(run: Run) -> None:
             progress.step(f"{run.tag[0]} {'/'.join(str(x) for x in run.tag[1:])} {run.controller}")
@@ -192,6 +200,7 @@ def reproduce(
         decay = {law: law_decades(by_name[law]) for law in ("FSMC", "SMC") if law in by_name}
         progress.step("reaching laws: approach to s = 0")
         timings["simulate"] = time.perf_counter() - t1
+        timings["simulate_cpu"] = _cpu() - c1
 
         # -------------------------------------------------------------- claims
         labels = {s.key: main[(s.key, ON_REF, exps[(s.key, ON_REF)].controllers[0].name)].case.without_start().label()
@@ -230,16 +239,18 @@ def reproduce(
         progress.step("tables and runs/*.npz")
 
         # -------------------------------------------------------------- figures
-        t3 = time.perf_counter()
+        t3, c3 = time.perf_counter(), _cpu()
         fsmc = by_name.get("FSMC")
         state = F.FigureState(runs=main, labels=labels, sensitivity={k: sens[k] for k in claim_keys if k in sens},
                               scheduler=getattr(fsmc, "scheduler", None))
         thesis_case = claim_keys[0]
-        tasks = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=tuple(claim_keys))
+        compare = tuple(s.key for s in specs if s.role == "claims" and s.figures)
+        tasks = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
         progress.add(len(tasks))
         figs = F.render_all(state, tasks, figdir, fmt, thesis_case=thesis_case,
                             on_done=lambda name: progress.step(f"figure {name}"))
         timings["figures"] = time.perf_counter() - t3
+        timings["figures_cpu"] = _cpu() - c3
 
         anim = None
         if animate:

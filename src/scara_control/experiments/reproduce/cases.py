@@ -41,13 +41,15 @@ STARTS = (ON_REF, OFFSET)
 @dataclass(frozen=True)
 class CaseSpec:
     """How to build one case: ``load_preset(preset, overrides=overrides)``; ``role`` is "claims"
-    or "diagnostic"; ``sensitivity``: also sweep the control period on it."""
+    or "diagnostic"; ``sensitivity``: also sweep the control period on it; ``figures``: draw its
+    comparison figures (a case close to another one is left to the tables)."""
 
     key: str
     preset: str
     overrides: Mapping[str, Any] = field(default_factory=dict)
     role: str = "claims"
     sensitivity: bool = False
+    figures: bool = True
 
     def __post_init__(self) -> None:
         if self.role not in ("claims", "diagnostic"):
@@ -57,7 +59,7 @@ class CaseSpec:
 CASE_MATRIX: tuple[CaseSpec, ...] = (
     CaseSpec("a", "thesis", sensitivity=True),
     CaseSpec("b", "thesis-real-robot", sensitivity=True),
-    CaseSpec("c", "thesis-matched"),
+    CaseSpec("c", "thesis-matched", figures=False),  # within 1 % of (a) on q1, q2, q4: see the tables
     CaseSpec("d1", "thesis", {"controllers[*].gravity": True}, role="diagnostic"),
     CaseSpec("d2", "thesis-gravity", role="diagnostic"),
     CaseSpec("u", "thesis-uncertain"),

@@ -31,11 +31,14 @@ PNG_DPI = 150
 """PNG resolution; the report never shows a figure wider than its natural size (``width_in`` x 96
 CSS px), so it keeps >= 150 px per displayed inch (enlarged on click, it may be upscaled)."""
 THESIS_FIGURES = {
-    "SMC": {"torque": "5.1-5.2", "sliding": "5.3", "tracking": "5.4-5.11", "velocity": "5.12-5.19"},
-    "SMC-exp": {"torque": "5.20-5.21", "sliding": "-", "tracking": "5.22-5.29", "velocity": "5.30-5.37"},
-    "FSMC": {"torque": "5.38-5.39", "sliding": "5.40", "tracking": "5.41-5.48", "velocity": "5.49-5.56"},
+    "SMC": {"effort": "5.1-5.3", "errors": "5.5, 5.7, 5.9, 5.11 and 5.13, 5.15, 5.17, 5.19"},
+    "SMC-exp": {"effort": "5.20-5.21", "errors": "5.23, 5.25, 5.27, 5.29 and 5.31, 5.33, 5.35, 5.37"},
+    "FSMC": {"effort": "5.38-5.40", "errors": "5.42, 5.44, 5.46, 5.48 and 5.50, 5.52, 5.54, 5.56"},
 }
-"""Thesis figure numbers that each (controller, kind) of figure stands for."""
+"""Thesis figure numbers that each (controller, kind) of figure stands for: ``effort`` = torque and
+sliding variables, ``errors`` = position and velocity errors. The thesis's desired-vs-actual
+tracking figures (5.4, 5.6, ...) are not redrawn: the curves coincide within a line width (the
+caption gives the largest error)."""
 TORQUE_OVERLAP_REL = 0.02
 """Two torque curves closer than 2 % of the peak coincide at figure resolution."""
 
@@ -77,63 +80,60 @@ def save_figure(fig: Figure, path: Path, fmt: str) -> Path:
     elif fmt == "pdf":
         fig.savefig(path, format="pdf", metadata={"CreationDate": None})
     else:
-        import io
-
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
         from PIL import Image
 
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=PNG_DPI)
-        # 64 colours: line art loses nothing visible and the file shrinks 4x (the report stays < 10 MB)
-        Image.open(buf).convert("RGB").quantize(colors=64, method=Image.Quantize.FASTOCTREE).save(path, format="PNG")
+        fig.set_dpi(PNG_DPI)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        w, h = canvas.get_width_height(physical=True)
+        rgba = Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+        # 64 colours: line art loses nothing visible and the file shrinks 4x (the report stays < 10 MB);
+        # the pixels go to Pillow directly (no PNG encoded and decoded on the way)
+        rgba.convert("RGB").quantize(colors=64, method=Image.Quantize.FASTOCTREE).save(
+            path, format="PNG", dpi=(PNG_DPI, PNG_DPI))
     return path
 
 
 # ============================================================================ builders
+LAYOUT = {"left": 0.85, "right": 0.2, "top": 0.8, "bottom": 0.55, "hspace": 0.45, "wspace": 0.3}
+"""Fixed margins (inches) of the report's figures: constrained layout would draw each twice.
+tests/test_figures.py checks that no text leaves the canvas."""
+
+
+def _fixed(fig: Figure, **kw: float) -> Figure:
+    fig.set_layout_engine(None)
+    return plots.fixed_layout(fig, **{**LAYOUT, **kw})
+
+
 def _thesis_kind(controller: str, kind: str) -> Callable[[dict[str, Any]], Figure]:
+    """Two rows by four joints: u and s (``effort``), or e and ed (``errors``)."""
     def build(st: dict[str, Any]) -> Figure:
         run = st["state"].runs[(st["thesis_case"], ON_REF, controller)]
         r = run.result
         color = plots.controller_color(controller)
-        title = f"{controller}: {_KIND_WORDS[kind]}\n{run.case.short()}"
-        if kind in ("torque", "sliding"):
-            data, unit = (r.u, plots.FORCE_UNITS) if kind == "torque" else (r.s, [f"{u}/s" for u in JOINT_UNITS])
-            sym = "u" if kind == "torque" else "s"
-            fig = Figure(figsize=(10, 4.8), layout="constrained")
-            axes = fig.subplots(2, 2, sharex=True).ravel()
-            for j, ax in enumerate(axes):
+        rows = (("u", r.u, plots.FORCE_UNITS), ("s", r.s, [f"{u}/s" for u in JOINT_UNITS])) if kind == "effort" \
+            else (("e", r.e, JOINT_UNITS), ("ed", r.ed, [f"{u}/s" for u in JOINT_UNITS]))
+        fig = Figure(figsize=(12, 5.4))
+        axes = fig.subplots(2, 4, sharex=True)
+        for i, (sym, data, units) in enumerate(rows):
+            for j in range(4):
+                ax = axes[i, j]
                 plots._line(ax, r.t, data[:, j], lw=0.8, color=color)
-                ax.set_ylabel(f"{sym}{j + 1} [{unit[j]}]")
-                ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9)
+                ax.set_ylabel(f"{sym}{j + 1} [{units[j]}]", fontsize=8)
+                ax.tick_params(labelsize=7)
                 ax.grid(True, alpha=0.3)
-            for ax in axes[2:]:
-                ax.set_xlabel("t [s]")
-            fig.suptitle(title, fontsize=10)
-            return fig
-        q, qr, e = (r.q, r.q_ref, r.e) if kind == "tracking" else (r.qd, r.qd_ref, r.ed)
-        sfx = "" if kind == "tracking" else "/s"
-        fig = Figure(figsize=(10, 8.0), layout="constrained")
-        axes = fig.subplots(4, 2, sharex=True)
-        for j in range(4):
-            a0, a1 = axes[j]
-            plots._line(a0, r.t, qr[:, j], lw=1.0, color="k", ls="--", label="desired")
-            plots._line(a0, r.t, q[:, j], lw=0.9, color=color, label="actual")
-            a0.set_ylabel(f"{'' if kind == 'tracking' else 'd'}{JOINT_NAMES[j]}{'' if kind == 'tracking' else '/dt'}"
-                          f" [{JOINT_UNITS[j]}{sfx}]", fontsize=8)
-            plots._line(a1, r.t, e[:, j], lw=0.8, color=color)
-            a1.set_ylabel(f"{'e' if kind == 'tracking' else 'ed'}{j + 1} [{JOINT_UNITS[j]}{sfx}]", fontsize=8)
-            for ax in (a0, a1):
-                ax.grid(True, alpha=0.3)
-        axes[0, 0].legend(fontsize=7)
+                if i == 0:
+                    ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9, loc="right")
         for ax in axes[-1]:
-            ax.set_xlabel("t [s]")
-        fig.suptitle(title, fontsize=10)
-        return fig
+            ax.set_xlabel("t [s]", fontsize=8)
+        fig.suptitle(f"{controller}: {_KIND_WORDS[kind]}\n{run.case.short()}", fontsize=10)
+        return _fixed(fig, wspace=0.45)
     return build
 
 
-_KIND_WORDS = {"torque": "control effort u per joint", "sliding": "sliding variables s",
-               "tracking": "position tracking (left) and position error (right)",
-               "velocity": "velocity tracking (left) and velocity error (right)"}
+_KIND_WORDS = {"effort": "control effort u (top) and sliding variables s (bottom)",
+               "errors": "position errors e (top) and velocity errors ed (bottom)"}
 
 
 def _compare(case: str, start: str, signal: str) -> Callable[[dict[str, Any]], Figure]:
@@ -141,14 +141,14 @@ def _compare(case: str, start: str, signal: str) -> Callable[[dict[str, Any]], F
         runs = [v for k, v in st["state"].runs.items() if k[0] == case and k[1] == start and v.result is not None]
         what = {"e": "|e|, position error", "u": "u, control effort", "s": "s, sliding variable"}[signal]
         title = f"{what}: {', '.join(r.controller for r in runs)}\n{runs[0].case.short()}"
-        return plots.compare([r.result for r in runs], signal, logy=signal == "e", title=title)
+        return _fixed(plots.compare([r.result for r in runs], signal, logy=signal == "e", title=title))
     return build
 
 
 def _sensitivity(metric: str, label: str) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
         sens = st["state"].sensitivity
-        fig = Figure(figsize=(10, 5.6), layout="constrained")
+        fig = Figure(figsize=(10, 6.0))
         axes = fig.subplots(2, 2).ravel()
         styles = ("o-", "s--", "^:")
         for j, ax in enumerate(axes):
@@ -165,14 +165,12 @@ def _sensitivity(metric: str, label: str) -> Callable[[dict[str, Any]], Figure]:
             unit = _metric_unit(metric, j)
             ax.set_ylabel(f"{label}{' [' + unit + ']' if unit != '-' else ' [-]'}", fontsize=8)
             ax.set_xlabel("control_dt [s]", fontsize=8)
-            ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9)
+            ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9, loc="right")
             ax.grid(True, which="both", alpha=0.3)
-        handles, labels = axes[0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="outside right upper", fontsize=7)
+        axes[0].legend(fontsize=6, ncols=2)
         cases = ", ".join(f"({k})" for k in sens)
-        fig.suptitle(f"{label} against the control period, cases {cases} (markers), on-reference start",
-                     fontsize=10)
-        return fig
+        fig.suptitle(f"{label} against the control period\ncases {cases} (markers), on-reference start", fontsize=10)
+        return _fixed(fig, hspace=0.5)
     return build
 
 
@@ -184,7 +182,7 @@ def _metric_unit(metric: str, j: int) -> str:
 
 def _gain_history(cases: tuple[str, ...]) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
-        fig = Figure(figsize=(10, 4.8), layout="constrained")
+        fig = Figure(figsize=(10, 5.2))
         axes = fig.subplots(2, 2, sharex=True).ravel()
         styles = ("-", "--", ":", "-.")
         for ci, case in enumerate(cases):
@@ -196,20 +194,20 @@ def _gain_history(cases: tuple[str, ...]) -> Callable[[dict[str, Any]], Figure]:
                             color=plots.controller_color("FSMC"), label=f"({case})")
         for j, ax in enumerate(axes):
             ax.set_ylabel(f"k_fuz,{j + 1} [1/s]", fontsize=8)
-            ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9)
+            ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9, loc="right")
             ax.grid(True, alpha=0.3)
         for ax in axes[2:]:
             ax.set_xlabel("t [s]")
         axes[0].legend(fontsize=7)
-        fig.suptitle("FSMC's fuzzy gain k_fuz over the run, on-reference start, cases " +
+        fig.suptitle("FSMC's fuzzy gain k_fuz over the run\non-reference start, cases " +
                      ", ".join(f"({c})" for c in cases), fontsize=10)
-        return fig
+        return _fixed(fig)
     return build
 
 
 def _gravity(pairs: tuple[tuple[str, str], ...]) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
-        fig = Figure(figsize=(10, 3.6), layout="constrained")
+        fig = Figure(figsize=(10, 3.8))
         axes = fig.subplots(1, len(pairs), squeeze=False)[0]
         for ax, pair in zip(axes, pairs, strict=True):
             for ls, case in zip(("-", "--"), pair, strict=True):
@@ -224,8 +222,8 @@ def _gravity(pairs: tuple[tuple[str, str], ...]) -> Callable[[dict[str, Any]], F
             ax.set_title(f"{run.case.plant_model} plant, {run.case.controller_model} model" if run else "", fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=7)
-        fig.suptitle("FSMC, quill error |e3| with and without the gravity term, on-reference start", fontsize=10)
-        return fig
+        fig.suptitle("FSMC, quill error |e3| with and without the gravity term\non-reference start", fontsize=10)
+        return _fixed(fig)
     return build
 
 
@@ -233,7 +231,8 @@ def _membership(index: int) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
         from scara_control.control.fuzzy import plot_membership_functions
 
-        return plot_membership_functions(st["state"].scheduler, combined=True)[index]
+        return _fixed(plot_membership_functions(st["state"].scheduler, combined=True)[index], hspace=0.5,
+                      wspace=0.35, top=0.6)
     return build
 
 
@@ -275,12 +274,16 @@ def figure_tasks(state: FigureState, *, thesis_case: str, compare_cases: tuple[s
         run = th.get((thesis_case, ON_REF, name))
         if run is None or run.result is None:
             continue
-        for kind in ("torque", "sliding", "tracking", "velocity"):
-            num = THESIS_FIGURES[name][kind]
-            ref = f" (thesis Figs. {num})" if num != "-" else " (no thesis figure)"
+        e = run.metrics["max_abs_e"]
+        for kind in ("effort", "errors"):
+            extra = ""
+            if kind == "errors":
+                extra = (" The desired-vs-actual tracking figures are not redrawn: the largest error is " +
+                         ", ".join(f"{JOINT_NAMES[j]} {e[j]:.2g} {JOINT_UNITS[j]}" for j in range(4)) +
+                         ", far below a line width at the scale of the motion.")
             tasks.append(FigureTask(f"thesis_{name}_{kind}", _thesis_kind(name, kind),
-                                    f"{name}, {_KIND_WORDS[kind]}{ref}; case ({thesis_case}): {run.case.label()}.",
-                                    "thesis"))
+                                    f"{name}, {_KIND_WORDS[kind]} (thesis Figs. {THESIS_FIGURES[name][kind]}); "
+                                    f"case ({thesis_case}): {run.case.label()}.{extra}", "thesis"))
     for case in compare_cases:
         for start, signals in ((ON_REF, ("e", "u")), (OFFSET, ("e",))):
             some = [v for k, v in th.items() if k[0] == case and k[1] == start]

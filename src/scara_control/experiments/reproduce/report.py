@@ -420,7 +420,8 @@ def build_report(*, verdicts, alt_verdicts, main, sens, specs, exps, labels, dec
         "the package presets " + ", ".join(f"<code>{html.escape(p)}.toml</code>" for p in
                                            dict.fromkeys(s.preset for s in specs)) +
         ". Raw data next to this file: metrics.csv, sensitivity.csv, alternatives.csv, robust_terms.csv, "
-        f"claims.json, runs/*.npz. Time: build {timings.get('build', 0):.1f} s, simulations "
-        f"{timings.get('simulate', 0):.1f} s, tables {timings.get('tables', 0):.1f} s, figures "
-        f"{timings.get('figures', 0):.1f} s.", raw=True)
+        f"claims.json, runs/*.npz. Time (wall, CPU): build {timings.get('build', 0):.1f} s, simulations "
+        f"{timings.get('simulate', 0):.1f} s ({timings.get('simulate_cpu', 0):.1f} s CPU), tables "
+        f"{timings.get('tables', 0):.1f} s, figures {timings.get('figures', 0):.1f} s "
+        f"({timings.get('figures_cpu', 0):.1f} s CPU).", raw=True)
     return rep
