@@ -144,7 +144,7 @@ class Case:
     def short(self) -> str:
         """A compact label (figure titles, table headers)."""
         model = self.controller_model if self.controller_model != "none" else "no"
-        parts = [f"{self.plant_model} plant", f"{model} model" + (" (mis-set)" if self.model_error else ""),
+        parts = [f"{self.plant_model} plant", f"{model} model" + (" with errors" if self.model_error else ""),
                  {True: "G comp.", False: "no G comp.", None: "-"}[self.gravity]]
         if self.perturbations:
             parts.append(" + ".join(p.split(" ")[0] for p in self.perturbations))

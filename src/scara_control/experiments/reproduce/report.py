@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from scara_control.analysis.claims import (
+    BETTER,
     CONTRADICTED,
     FAILS,
     HOLDS,
@@ -128,7 +129,7 @@ def _abstract(verdicts, labels: dict[str, str], short: dict[str, str], main: dic
             a = f.activity
             span.append(f"{100 * float(np.max((a['k_max'] - a['k_min']) / np.maximum(a['k_max'], 1e-300))):.2g} % "
                         f"({key})")
-    better = sum(o.result == "better" for _, v in verdicts for o in v.outcomes)
+    better = sum(o.result == BETTER for _, v in verdicts for o in v.outcomes)
     s3 = ("The exponential switching term of SMC-exp and FSMC contributes at most " + ", ".join(sw) +
           " of |u| on any joint from the on-reference start, and FSMC's fuzzy gain varies over the run by at most " +
           ", ".join(span) + " of its peak")
@@ -245,7 +246,7 @@ def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[
             f": {', '.join(f'{x:.3g}x' for x in ratio)} that of case (c) ({c.case.label()}). The thesis's "
             "equations depart from rigid-body physics in ten ways (docs/model.md); a controller that inverts them "
             "leaves the difference to its reaching law.")
-    better = [(c.key, o) for c, v in verdicts for o in v.outcomes if o.result == "better"]
+    better = [(c.key, o) for c, v in verdicts for o in v.outcomes if o.result == BETTER]
     if better:
         rep.paragraph(
             "Better than claimed. " + f"{len(better)} checks measure errors more than half a decade below the "
