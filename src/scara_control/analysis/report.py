@@ -45,7 +45,8 @@ figure a.zoom { display: block; cursor: zoom-in; }
 figure img, figure svg { width: 100%; height: auto; border: 1px solid #ddd; display: block; }
 figcaption { font-size: 0.85em; color: #444; margin-top: .25em; }
 figure a.close { display: none; }
-figure:target { position: fixed; inset: 1.5vh 1.5vw; max-width: none !important; z-index: 100; overflow: auto;
+figure:target { position: fixed; inset: 1.5vh 1.5vw; max-width: none !important; width: auto; box-sizing: border-box;
+                z-index: 100; overflow: auto;
                 padding: .8em 1em; box-shadow: 0 0 0 100vmax rgba(0, 0, 0, .55); border-radius: 4px; }
 figure:target a.zoom { cursor: default; }
 figure:target a.close { display: inline-block; position: sticky; top: 0; float: right; background: #333; color: #fff;

@@ -254,16 +254,17 @@ def _torque_note(state: FigureState, case: str, start: str) -> str:
     close = [JOINT_NAMES[j] for j in range(4) if rel[j] < TORQUE_OVERLAP_REL]
     if not close:
         return ""
+    idx = [JOINT_NAMES.index(c) for c in close]
     shares = []
     for name in ("SMC-exp", "FSMC"):
         act = state.runs[(case, start, name)].activity
         if act is not None:
-            shares.append(f"{name} {100 * float(np.max(act['switching_share'] + act['proportional_share'])):.2g} %")
+            part = act["switching_share"][idx] + act["proportional_share"][idx]
+            shares.append(f"{name} {100 * float(np.max(part)):.2g} %")
     return (f" SMC-exp's torque lies under FSMC's on {', '.join(close)}: the two differ by at most "
-            f"{100 * float(np.min(rel[[JOINT_NAMES.index(c) for c in close]])):.2g}-"
-            f"{100 * float(np.max(rel[[JOINT_NAMES.index(c) for c in close]])):.2g} % of FSMC's peak there, because "
-            "both torques are the same model feedforward M^(qdd_d + lam ed + (lam/2)^2 e) + C^ qd, and the reaching "
-            f"terms are a small part of |u| (largest share, any joint: {', '.join(shares)}).")
+            f"{100 * float(np.max(rel[idx])):.2g} % of FSMC's peak there, because both torques are the same model "
+            "feedforward M^(qdd_d + lam ed + (lam/2)^2 e) + C^ qd, and the reaching terms (switching and "
+            f"proportional) give at most {', '.join(shares)} of |u| on those joints.")
 
 
 def figure_tasks(state: FigureState, *, thesis_case: str, compare_cases: tuple[str, ...]) -> list[FigureTask]:

@@ -118,21 +118,26 @@ def _abstract(verdicts, labels: dict[str, str], short: dict[str, str], main: dic
                 counts[st] += 1
         parts.append(f"({key}) {short[key]}: " + ", ".join(f"{k} {w}" for w, k in counts.items() if k))
     s2 = "Per case: " + "; ".join(parts) + "."
-    sw, span = [], []
+    rev, quill = [0, 1, 3], [2]
+    sw: dict[str, list[str]] = {"rev": [], "quill": []}
+    span: dict[str, list[str]] = {"rev": [], "quill": []}
     for key in claim_keys:
         acts = [main[(key, ON_REF, n)].activity for n in ("SMC-exp", "FSMC") if (key, ON_REF, n) in main]
         acts = [a for a in acts if a is not None]
-        if acts:
-            sw.append(f"{100 * max(float(np.max(a['switching_share'])) for a in acts):.2g} % ({key})")
         f = main.get((key, ON_REF, "FSMC"))
-        if f is not None and f.activity is not None:
-            a = f.activity
-            span.append(f"{100 * float(np.max((a['k_max'] - a['k_min']) / np.maximum(a['k_max'], 1e-300))):.2g} % "
-                        f"({key})")
+        for group, joints in (("rev", rev), ("quill", quill)):
+            if acts:
+                share = max(float(np.max(a["switching_share"][joints])) for a in acts)
+                sw[group].append(f"{100 * share:.2g} % ({key})")
+            if f is not None and f.activity is not None:
+                a = f.activity
+                var = (a["k_max"] - a["k_min"]) / np.maximum(a["k_max"], 1e-300)
+                span[group].append(f"{100 * float(np.max(var[joints])):.2g} % ({key})")
     better = sum(o.result == BETTER for _, v in verdicts for o in v.outcomes)
-    s3 = ("The exponential switching term of SMC-exp and FSMC contributes at most " + ", ".join(sw) +
-          " of |u| on any joint from the on-reference start, and FSMC's fuzzy gain varies over the run by at most " +
-          ", ".join(span) + " of its peak")
+    s3 = ("From the on-reference start, the exponential switching term of SMC-exp and FSMC gives at most " +
+          ", ".join(sw["rev"]) + " of |u| on the revolute joints and " + ", ".join(sw["quill"]) +
+          " on the quill, and FSMC's fuzzy gain varies over the run by at most " + ", ".join(span["rev"]) +
+          " of its peak on the revolute joints and " + ", ".join(span["quill"]) + " on the quill")
     s3 += (f"; {better} checks come out better than claimed by more than half a decade, a sign that the thesis's "
            "setup differs from ours." if better else ".")
     return " ".join(html.escape(s) for s in (s1, s2, s3))
