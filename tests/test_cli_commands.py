@@ -137,8 +137,11 @@ def test_presets_json_and_a_bad_section(capsys):
 
     assert main(["presets", "experiments", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert [e["name"] for e in data["experiments"]] == ["thesis", "thesis-offset"]
-    assert data["experiments"][1]["start"] == "offset"
+    from scara_control.experiments.config import PRESETS
+
+    by_name = {e["name"]: e for e in data["experiments"]}
+    assert list(by_name) == list(PRESETS) and {"thesis", "thesis-offset"} <= set(by_name)
+    assert by_name["thesis-offset"]["start"] == "offset" and by_name["thesis"]["start"] == "on-reference"
     assert main(["presets", "robotz"]) == 2
     assert "did you mean 'robots'?" in capsys.readouterr().err
 
