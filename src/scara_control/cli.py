@@ -124,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
     commands.add_simulate_parser(sub)
     commands.add_init_parser(sub)
     commands.add_sweep_parser(sub)
+    from scara_control.app import add_app_parser
+
+    add_app_parser(sub)
     return parser
 
 
