@@ -81,6 +81,14 @@ table.scara-metrics tr.pinned td { color: #b35900; }
 """
 
 
+def _widget(cls: type, label: str, **kw: Any) -> Any:
+    """``cls(label=..., color=...)`` on Panel >= 1.9, ``cls(name=..., button_type=...)`` before."""
+    kw["label" if "label" in cls.param else "name"] = label
+    if "button_type" in kw and "color" in cls.param:
+        kw["color"] = kw.pop("button_type")
+    return cls(**kw)
+
+
 def _units(signal: str, j: int) -> str:
     u = JOINT_UNITS[j]
     return {"e": u, "u": _FORCE[j], "s": f"{u}/s", "k": "1/s"}[signal]
@@ -186,8 +194,8 @@ class AppView:
 
     def _number(self, label: str, value: float, setter: Callable[[float], None], group: str, *,
                 width: int = 90, css: str | None = None) -> Any:
-        w = pn.widgets.FloatInput(name=label, value=value, width=width, margin=(2, 3),
-                                  css_classes=[css or _css_name(group)])
+        w = _widget(pn.widgets.FloatInput, label, value=value, width=width, margin=(2, 3),
+                    css_classes=[css or _css_name(group)])
         # The browser sends "-1" as an integer: store floats, as the config's own numbers are.
         return self._bind(w, lambda v: setter(None if v is None else float(v)), group)
 
@@ -216,9 +224,10 @@ class AppView:
         c = "controllers[0]"
 
         # --- robot and plant
-        self.w_robot_preset = pn.widgets.Select(name="robot preset", options=list(S.ROBOT_PRESETS),
-                                                value=st.robot_preset, width=120)
-        self.w_plant = pn.widgets.Select(name="plant model", options=list(S.PLANT_MODELS), value=st.plant, width=120)
+        self.w_robot_preset = _widget(pn.widgets.Select, "robot preset", options=list(S.ROBOT_PRESETS),
+                                      value=st.robot_preset, width=120)
+        self.w_plant = _widget(pn.widgets.Select, "plant model", options=list(S.PLANT_MODELS), value=st.plant,
+                               width=120)
         self._bind(self.w_plant, lambda v: setattr(self.state, "plant", v), "plant")
         self.w_robot_preset.param.watch(self._on_robot_preset, "value")
         payload, self.w_payload = self._scalar("payload [kg]", "robot.payload", lambda: self.state.payload,
@@ -231,14 +240,14 @@ class AppView:
             self._error_line("robot").pane, title="Robot and plant", margin=(4, 0))
 
         # --- controller type, preset, options
-        self.w_type = pn.widgets.Select(name="controller", options=list(S.CONTROLLER_TYPES), value=st.controller,
-                                        width=120, css_classes=["w-controller-type"])
-        self.w_preset = pn.widgets.Select(name="preset", options=self._preset_options(st.controller),
-                                          value=st.preset or "none", width=120, css_classes=["w-controller-preset"])
+        self.w_type = _widget(pn.widgets.Select, "controller", options=list(S.CONTROLLER_TYPES), value=st.controller,
+                              width=120, css_classes=["w-controller-type"])
+        self.w_preset = _widget(pn.widgets.Select, "preset", options=self._preset_options(st.controller),
+                                value=st.preset or "none", width=120, css_classes=["w-controller-preset"])
         self.w_type.param.watch(self._on_type, "value")
         self.w_preset.param.watch(self._on_type, "value")
-        self.w_surface = pn.widgets.Select(name="surface", options=list(S.SURFACES), width=80)
-        self.w_shape = pn.widgets.Select(name="boundary shape", options=list(S.SHAPES), width=100)
+        self.w_surface = _widget(pn.widgets.Select, "surface", options=list(S.SURFACES), width=80)
+        self.w_shape = _widget(pn.widgets.Select, "boundary shape", options=list(S.SHAPES), width=100)
         for w, key in ((self.w_surface, "surface"), (self.w_shape, "shape")):
             self._bind(w, lambda v, key=key: self.state.options.__setitem__(key, v), f"{c}.{key}")
         self.gains_box = pn.Column(margin=0)
@@ -248,10 +257,10 @@ class AppView:
             self.gains_box, title="Controller and gains", margin=(4, 0))
 
         # --- fuzzy schedule
-        self.w_auto_clamp = pn.widgets.Checkbox(name="K1, K2 follow N (0.02 N, N)", value=st.fuzzy_auto_clamp)
+        self.w_auto_clamp = _widget(pn.widgets.Checkbox, "K1, K2 follow N (0.02 N, N)", value=st.fuzzy_auto_clamp)
         self._bind(self.w_auto_clamp, self._set_auto_clamp, f"{c}.fuzzy")
-        self.w_defuzz = pn.widgets.Select(name="defuzzifier", options=list(DEFUZZIFIERS), value=st.fuzzy["defuzzifier"],
-                                          width=160)
+        self.w_defuzz = _widget(pn.widgets.Select, "defuzzifier", options=list(DEFUZZIFIERS),
+                                value=st.fuzzy["defuzzifier"], width=160)
         self._bind(self.w_defuzz, lambda v: self.state.fuzzy.__setitem__("defuzzifier", v), f"{c}.fuzzy.defuzzifier")
         self.fuzzy_inputs: dict[str, list[Any]] = {}
         rows = []
@@ -268,14 +277,14 @@ class AppView:
                                   margin=(4, 0))
 
         # --- the controller's own model
-        self.w_model = pn.widgets.Select(name="controller's model", options=list(S.MODEL_CHOICES), value=st.model,
-                                         width=130)
+        self.w_model = _widget(pn.widgets.Select, "controller's model", options=list(S.MODEL_CHOICES), value=st.model,
+                               width=130)
         self._bind(self.w_model, lambda v: setattr(self.state, "model", v), f"{c}.model")
-        self.w_gravity = pn.widgets.Checkbox(name="compensate gravity", css_classes=["w-gravity"])
-        self.w_coriolis = pn.widgets.Checkbox(name="compensate Coriolis")
+        self.w_gravity = _widget(pn.widgets.Checkbox, "compensate gravity", css_classes=["w-gravity"])
+        self.w_coriolis = _widget(pn.widgets.Checkbox, "compensate Coriolis")
         self._bind(self.w_gravity, lambda v: self.state.options.__setitem__("gravity", v), f"{c}.gravity")
         self._bind(self.w_coriolis, lambda v: self.state.options.__setitem__("coriolis", v), f"{c}.coriolis")
-        self.w_knows_payload = pn.widgets.Checkbox(name="the model knows the payload", value=st.model_knows_payload)
+        self.w_knows_payload = _widget(pn.widgets.Checkbox, "the model knows the payload", value=st.model_knows_payload)
         self._bind(self.w_knows_payload, lambda v: setattr(self.state, "model_knows_payload", v), f"{c}.model_robot")
         err_inputs = []
         for name in S.MODEL_ERROR_PARAMETERS:
@@ -290,8 +299,8 @@ class AppView:
             self._error_line(f"{c}.model").pane, title="The controller's own model", margin=(4, 0))
 
         # --- scenario and simulation
-        self.w_reference = pn.widgets.Select(name="reference", options=list(S.REFERENCE_TYPES), value=st.reference,
-                                             width=150, css_classes=["w-reference-type"])
+        self.w_reference = _widget(pn.widgets.Select, "reference", options=list(S.REFERENCE_TYPES), value=st.reference,
+                                   width=150, css_classes=["w-reference-type"])
         self._bind(self.w_reference, self._set_reference, "reference")
         circle = st.circle
         self.circle_box = pn.Row(
@@ -303,8 +312,8 @@ class AppView:
                 ("z", "z [m]", circle["z"], lambda v: self._set_circle("z", v)),
                 ("period", "period [s]", circle["period"], lambda v: self._set_circle("period", v)))),
             margin=0, visible=st.reference == "cartesian-circle")
-        self.w_start = pn.widgets.RadioButtonGroup(name="start", options=list(S.START_MODES), value=st.start,
-                                                   button_type="default")
+        self.w_start = _widget(pn.widgets.RadioButtonGroup, "start", options=list(S.START_MODES), value=st.start,
+                               button_type="default")
         self._bind(self.w_start, lambda v: setattr(self.state, "start", v), "initial")
         sim = [self._scalar(label, f"simulation.{key}", lambda key=key: getattr(self.state, key),
                             lambda v, key=key: setattr(self.state, key, v), width=100)
@@ -318,8 +327,8 @@ class AppView:
 
         # --- perturbations
         p = "perturbations"
-        self.w_dist = pn.widgets.Select(name="disturbance", options=list(S.DISTURBANCE_KINDS), value=st.disturbance,
-                                        width=120)
+        self.w_dist = _widget(pn.widgets.Select, "disturbance", options=list(S.DISTURBANCE_KINDS), value=st.disturbance,
+                              width=120)
         self._bind(self.w_dist, lambda v: setattr(self.state, "disturbance", v), f"{p}.disturbance")
         amp, _ = self._vector("amplitude", f"{p}.disturbance.amplitude", lambda: self.state.disturbance_amplitude,
                               lambda v: setattr(self.state, "disturbance_amplitude", v))
@@ -332,8 +341,8 @@ class AppView:
                                 lambda v: setattr(self.state, "noise_q_std", v))
         self._tau = tuple(x if math.isfinite(x) else d for x, d in zip(st.tau_max, (200.0, 100.0, 200.0, 10.0),
                                                                           strict=True))
-        self.w_saturate = pn.widgets.Checkbox(name="saturate |u| at tau_max",
-                                              value=not all(map(math.isinf, st.tau_max)))
+        self.w_saturate = _widget(pn.widgets.Checkbox, "saturate |u| at tau_max",
+                                  value=not all(map(math.isinf, st.tau_max)))
         self._bind(self.w_saturate, lambda v: self._set_tau(), f"{p}.actuator.tau_max")
         tau, _ = self._vector("tau_max", f"{p}.actuator.tau_max", lambda: self._tau,
                               lambda v: self._set_tau(v))
@@ -451,18 +460,18 @@ class AppView:
         self.sentence = pn.pane.HTML("", margin=(0, 5), width=960, height=68)
         self.metrics = pn.pane.HTML("", margin=(0, 5), width=620, height=_METRICS_HEIGHT[False])
         self.global_error = _ErrorLine("")
-        self.w_pin = pn.widgets.Button(name="pin this run", button_type="primary", width=120,
-                                       css_classes=["w-pin"])
-        self.w_unpin = pn.widgets.Button(name="unpin", width=80, css_classes=["w-unpin"], disabled=True)
+        self.w_pin = _widget(pn.widgets.Button, "pin this run", button_type="primary", width=120,
+                             css_classes=["w-pin"])
+        self.w_unpin = _widget(pn.widgets.Button, "unpin", width=80, css_classes=["w-unpin"], disabled=True)
         self.w_pin.on_click(lambda _e: self._pin())
         self.w_unpin.on_click(lambda _e: self._unpin())
-        self.w_toml = pn.widgets.FileDownload(callback=self._toml_bytes, filename=S.SOURCE, label="config (TOML)",
-                                              button_type="success", width=150, css_classes=["w-download-toml"])
-        self.w_npz = pn.widgets.FileDownload(callback=self._npz_bytes, filename="scara-app.npz",
-                                             label="result (npz)", button_type="success", width=150,
-                                             css_classes=["w-download-npz"])
-        self.w_player = pn.widgets.Player(name="time", start=0, end=1, value=0, interval=60, loop_policy="loop",
-                                          width=380, show_loop_controls=False, css_classes=["w-player"])
+        self.w_toml = _widget(pn.widgets.FileDownload, "config (TOML)", callback=self._toml_bytes, filename=S.SOURCE,
+                              button_type="success", width=150, css_classes=["w-download-toml"])
+        self.w_npz = _widget(pn.widgets.FileDownload, "result (npz)", callback=self._npz_bytes,
+                             filename="scara-app.npz", button_type="success", width=150,
+                             css_classes=["w-download-npz"])
+        self.w_player = _widget(pn.widgets.Player, "time", start=0, end=1, value=0, interval=60, loop_policy="loop",
+                                width=380, show_loop_controls=False, css_classes=["w-player"])
         self.w_player.param.watch(self._on_frame, "value")
         self.frame_label = pn.pane.HTML("t = 0 s", margin=(5, 5))
 
@@ -543,8 +552,8 @@ class AppView:
         kf.xaxis.axis_label = "|s| [rad/s, m/s for d3]"
         kf.yaxis.axis_label = "1/s"
         self.mf_fig, self.kf_fig = mf, kf
-        self.w_mf_joint = pn.widgets.Select(name="membership functions of joint", options=list(JOINT_NAMES),
-                                            value="q1", width=150)
+        self.w_mf_joint = _widget(pn.widgets.Select, "membership functions of joint", options=list(JOINT_NAMES),
+                                  value="q1", width=150)
         self.w_mf_joint.param.watch(lambda _e: self._draw_mf(self._scheduler), "value")
         self._scheduler = None
 
