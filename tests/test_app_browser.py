@@ -235,6 +235,9 @@ def test_pin_a_run_and_see_two_traces(page, app_url, tmp_path):
     drawn = page.evaluate("""() => { const f = Bokeh.documents[0].get_model_by_name('fig-u-q1');
         return f.renderers.filter(r => r.data_source.data.y.length > 0).length }""")
     assert drawn == 2
+    # the arm views at t = 0.8 s, mid-way through the motion (frames at 25 per second)
+    page.locator(".w-player input[type=range]").fill("20")
+    page.wait_for_selector(".scara-frame[data-frame='20']", timeout=10_000)
     _finish(page, tmp_path, "pin")
 
 

@@ -45,7 +45,7 @@ def test_the_page_shows_the_runs_metrics_and_series(view):
         for j, jn in enumerate(JOINT_NAMES):
             assert cells[(key, jn, "current")] == float(run.metrics[key][j])  # full precision, no rounding
     t = view.sources[("cur", "u", 0)].data["t"]
-    assert 100 < t.size <= 1600 and t[-1] == run.result.t[-1]
+    assert 100 < t.size <= 1002 and t[-1] == pytest.approx(run.result.t[-1], rel=1e-7)  # float32 for display
     assert 'data-busy="0"' in view.spinner.object and 'data-state="ok"' in view.status.object
     assert tomllib.loads(view._toml_bytes().getvalue().decode()) == run.raw  # the download is what ran
 

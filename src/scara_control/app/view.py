@@ -51,8 +51,9 @@ __all__ = ["AppView", "build", "DEBOUNCE_S", "SIGNALS"]
 
 DEBOUNCE_S = 0.1
 """Seconds without a change before the page re-simulates."""
-N_DISPLAY = 1500
-"""Points per plotted series (min/max decimation)."""
+N_DISPLAY = 1000
+"""Points per plotted series (min/max decimation: 500 buckets, two per pixel of a 240 px plot);
+sent as float32, ample for a screen and half the bytes."""
 SIGNALS = (("e", "|e|"), ("u", "u"), ("s", "s"), ("k", "k"))
 """Rows of the signal grid: |e| on a log axis, the torque, the sliding variable, the reaching gain
 (k_fuz for FSMC, K for the other sliding-mode laws)."""
@@ -590,7 +591,7 @@ class AppView:
         """On the worker thread: build, simulate, measure, and prepare what the plots show."""
         def built(exp: Experiment) -> None:
             sched = getattr(exp.controllers[0], "scheduler", None)
-            if sched is not None:
+            if sched is not None and sched != self._scheduler:  # redraw only a changed schedule
                 self._ui(lambda: self._draw_mf(sched))
 
         run = simulate_state(job[1], on_built=built)
@@ -820,7 +821,7 @@ def _series(run: AppRun) -> dict[tuple[str, int], tuple[np.ndarray, np.ndarray]]
             t, yy = minmax_decimate(r.t, y, N_DISPLAY)
             if sig == "e":
                 yy = np.where(yy > 0, yy, np.nan)  # a log axis cannot show 0
-            out[(sig, j)] = (t, yy)
+            out[(sig, j)] = (t.astype(np.float32), yy.astype(np.float32))
     return out
 
 
