@@ -116,7 +116,7 @@ def test_disturbance_kinds_are_the_simulators():
 
 def _varied_state() -> S.AppState:
     st = S.AppState().with_controller("BL-SMC", None)
-    st.robot = {"a1": 0.55, "m1": 15.0}  # m1 as the preset's: not written
+    st.robot = {"a1": 0.55, "m1": 15.0}
     st.payload = 1.5
     st.plant = "rigid-body"
     st.model = "thesis"
@@ -136,7 +136,7 @@ def test_raw_config_is_toml_data_and_says_what_the_widgets_say():
     st = _varied_state()
     raw = st.to_raw()
     assert tomllib.loads(tomli_w.dumps(raw)) == raw  # plain TOML data, nothing lost
-    assert raw["robot"] == {"preset": "thesis", "a1": 0.55, "payload": 1.5}
+    assert raw["robot"] == {"preset": "thesis", "a1": 0.55, "payload": 1.5}  # m1 as the preset's: not written
     ctrl = raw["controllers"][0]
     assert ctrl["type"] == "BL-SMC" and "preset" not in ctrl and ctrl["shape"] == "tanh"
     assert ctrl["model_robot"] == {"payload": 1.5} and ctrl["model_error"] == {"m2": 0.2}
@@ -154,6 +154,16 @@ def test_raw_config_is_toml_data_and_says_what_the_widgets_say():
     assert exp.perturbations.sensor.q_std == (1e-5, 0.0, 0.0, 0.0)
     assert exp.perturbations.actuator.tau_max == (300.0, math.inf, 500.0, math.inf)
     np.testing.assert_array_equal(exp.q0, exp.reference(0.0).q)
+
+
+def test_the_robot_is_the_one_the_page_shows():
+    st = _short(S.AppState())
+    st.robot = {k: getattr(Robot.thesis(), k) for k in S.ROBOT_PARAMETERS}  # as the page fills it
+    st.robot["a1"] = 0.6  # r1 still shows the preset's 0.25 m
+    raw = st.to_raw()
+    assert raw["robot"] == {"preset": "thesis", "a1": 0.6, "r1": 0.25}
+    robot = S.build(st).robot
+    assert (robot.a1, robot.r1, robot.r2) == (0.6, 0.25, 0.2)
 
 
 def test_a_neutral_state_writes_no_perturbations_and_the_payload_is_unknown_to_the_model():

@@ -184,7 +184,9 @@ _FSMC_DEFAULTS = controller_defaults("FSMC", "thesis")
 class AppState:
     """The values of the page's widgets (SI units; per-joint values as 4-tuples q1, q2, d3, q4).
 
-    ``gains`` holds the current controller type's gains (:func:`gain_names`); ``fuzzy`` the FSMC
+    ``robot`` holds robot parameters as the page shows them; those that differ from the preset
+    are written, and with a link length its centre of mass (``r1`` with ``a1``), so the robot is
+    the one on the page. ``gains`` holds the current controller type's gains (:func:`gain_names`); ``fuzzy`` the FSMC
     schedule, with ``fuzzy_auto_clamp`` leaving K1, K2 to their defaults (0.02 N and N, the
     thesis schedule's). ``payload`` is carried by the plant's robot; the controller's model knows
     it only with ``model_knows_payload``. ``model_error`` gives relative errors of the model's
@@ -247,6 +249,9 @@ class AppState:
         for k, v in self.robot.items():
             if v != getattr(base, k):  # only what differs from the preset
                 table[k] = v
+        for r, a in (("r1", "a1"), ("r2", "a2")):
+            if a in table and r in self.robot:  # as shown: the config would otherwise move r to the new a / 2
+                table.setdefault(r, self.robot[r])
         if self.payload:
             table["payload"] = self.payload
         return table

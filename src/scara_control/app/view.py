@@ -161,7 +161,8 @@ class AppView:
         self.layout = self._make_layout()
         self.worker = DebouncedWorker(self._compute, self._finished, delay=delay, on_start=self._started)
         if self.doc is not None and self.doc.session_context is not None:
-            self.doc.on_session_destroyed(lambda _ctx: self.worker.close())
+            # (not waiting for a running simulation: this runs on the server's event loop)
+            self.doc.on_session_destroyed(lambda _ctx: self.worker.close(wait=False))
         self._submit()
 
     # ================================================================== widgets

@@ -81,13 +81,14 @@ class DebouncedWorker:
                 self._cond.wait(left)
             return True
 
-    def close(self) -> None:
-        """Stop the thread after the running job (a waiting job is dropped)."""
+    def close(self, *, wait: bool = True) -> None:
+        """Stop the thread after the running job (a waiting job is dropped); with ``wait``, until
+        it has stopped (at most 10 s)."""
         with self._cond:
             self._closed = True
             self._has_job = False
             self._cond.notify_all()
-        if threading.current_thread() is not self._thread:
+        if wait and threading.current_thread() is not self._thread:
             self._thread.join(timeout=10.0)
 
     def _loop(self) -> None:
