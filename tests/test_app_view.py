@@ -92,3 +92,14 @@ def test_pin_and_unpin(view):
     assert 'data-run="pinned"' in view.metrics.object and view.pinned.controller.lam[0] == 30.0
     view._unpin()
     assert view.sources[("pin", "e", 1)].data["y"].size == 0 and 'data-run="pinned"' not in view.metrics.object
+
+
+def test_build_returns_the_page_for_a_notebook():
+    import panel as pn
+
+    from scara_control.app import build
+
+    page = build(S.AppState(t_final=0.5))
+    assert isinstance(page, pn.viewable.Viewable)
+    html_text = pn.panel(page).objects[0].objects[0].object  # the header's title
+    assert "scara app" in html_text
