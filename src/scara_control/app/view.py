@@ -2,7 +2,7 @@
 Bokeh plots fed by :mod:`scara_control.app.run`, a debounced worker thread in between.
 
 Flow of a change: a widget writes its value into the page's state and submits a copy to the
-:class:`~scara_control.app.worker.DebouncedWorker`; 100 ms (:data:`DEBOUNCE_S`) after the last change the worker
+:class:`~scara_control.app.worker.DebouncedWorker`; 60 ms (:data:`DEBOUNCE_S`) after the last change the worker
 builds the experiment through the config layer (a ``ConfigError`` is shown, as one line, beside
 the widgets its key path names, and the last good plots stay), updates the fuzzy membership plot,
 simulates, computes the metrics and decimates the series, then hands the new data to the
@@ -49,11 +49,11 @@ from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
 __all__ = ["AppView", "build", "DEBOUNCE_S", "SIGNALS"]
 
-DEBOUNCE_S = 0.1
+DEBOUNCE_S = 0.06
 """Seconds without a change before the page re-simulates."""
-N_DISPLAY = 1000
-"""Points per plotted series (min/max decimation: 500 buckets, two per pixel of a 240 px plot);
-sent as float32, ample for a screen and half the bytes."""
+N_DISPLAY = 600
+"""Points per plotted series (min/max decimation: 300 buckets, 1.5 per pixel of a plot's ~190 px
+wide frame); sent as float32, ample for a screen and half the bytes."""
 SIGNALS = (("e", "|e|"), ("u", "u"), ("s", "s"), ("k", "k"))
 """Rows of the signal grid: |e| on a log axis, the torque, the sliding variable, the reaching gain
 (k_fuz for FSMC, K for the other sliding-mode laws)."""
