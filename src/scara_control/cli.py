@@ -511,12 +511,20 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_app_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """``scara app``: its arguments live with the page (:mod:`scara_control.app.command`, no Panel import)."""
+    from scara_control.app.command import add_app_parser as add
+
+    return add(subparsers)
+
+
 # ============================================================================ the parser
 COMMANDS: tuple[Callable[[Any], argparse.ArgumentParser], ...] = (
     add_reproduce_parser,
     add_simulate_parser,
     add_init_parser,
     add_sweep_parser,
+    add_app_parser,
     add_animate_parser,
     add_plot_parser,
     add_compare_parser,
