@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from html import escape as html_escape
@@ -24,9 +25,23 @@ SPECS = {s.key: s for s in CASE_MATRIX}
 
 @pytest.fixture(scope="module")
 def report_dir(tmp_path_factory):
+    import contextlib
+    import io
+
     out = tmp_path_factory.mktemp("report")
-    assert main(["reproduce", "--out", str(out), "--t-final", "0.3", "--quiet"]) == 0
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):  # not --quiet: the progress bar and the verdict summary
+        assert main(["reproduce", "--out", str(out), "--t-final", "0.3"]) == 0
+    (out / "stdout.txt").write_text(printed.getvalue())
     return out
+
+
+def test_the_command_prints_every_verdict(report_dir):
+    printed = (report_dir / "stdout.txt").read_text()
+    claims = json.loads((report_dir / "claims.json").read_text())["claims"]
+    for c in claims:
+        assert re.search(rf"^  {re.escape(c['key'])} +{re.escape(c['verdict'])}$", printed, re.M), c["key"]
+    assert f"wrote {report_dir / 'report.html'}" in printed
 
 
 def _csv(path):

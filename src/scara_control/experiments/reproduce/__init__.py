@@ -268,4 +268,4 @@ def reproduce(
     finally:
         progress.close()
     timings["total"] = time.perf_counter() - t0
-    return ReproduceOutput(path, verdict_data, flat, timings)
+    return ReproduceOutput(path, verdict_data["claims"], flat, timings)
