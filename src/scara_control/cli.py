@@ -18,6 +18,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from scara_control.experiments.tune.cli import add_tune_parser
+
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_USAGE", "EXIT_INTERRUPTED"]
 
 EXIT_USAGE = 2
@@ -524,6 +526,7 @@ COMMANDS: tuple[Callable[[Any], argparse.ArgumentParser], ...] = (
     add_simulate_parser,
     add_init_parser,
     add_sweep_parser,
+    add_tune_parser,
     add_app_parser,
     add_animate_parser,
     add_plot_parser,
