@@ -217,9 +217,9 @@ def _open_study(tuning: Tuning, store: ST.StorageSpec, *, resume: bool, seed: in
     storage = store.open()
     name = tuning.name
     directions = list(tuning.spec.directions)
+    created = False
     try:
         study = optuna.load_study(study_name=name, storage=storage, sampler=make_sampler(tuning.spec, seed))
-        created = False
     except KeyError:
         study = None
     if study is not None and not resume:
@@ -229,23 +229,25 @@ def _open_study(tuning: Tuning, store: ST.StorageSpec, *, resume: bool, seed: in
     if study is None:
         try:
             study = optuna.create_study(study_name=name, storage=storage, directions=directions,
-                                        sampler=make_sampler(tuning.spec, seed), load_if_exists=resume)
+                                        sampler=make_sampler(tuning.spec, seed))
+            created = True
         except optuna.exceptions.DuplicatedStudyError:
-            raise ConfigError(f"{store.describe()}: another process has just created the study {name!r}; use "
-                              "--resume to join it") from None
-        created = not study.get_trials(deepcopy=False)
+            if not resume:
+                raise ConfigError(f"{store.describe()}: another process has just created the study {name!r}; use "
+                                  "--resume to join it") from None
+            study = optuna.load_study(study_name=name, storage=storage, sampler=make_sampler(tuning.spec, seed))
     if [d.name.lower() for d in study.directions] != directions:
         raise ConfigError(f"{store.describe()}: the study {name!r} has directions "
                           f"{[d.name.lower() for d in study.directions]}, the config {directions}")
     _check_same_study(study, tuning, store.describe())
     n_before = len(study.get_trials(deepcopy=False))
     baseline = _record_baseline(study, tuning, n_threads)
-    if created and n_before == 0 and tuning.spec.enqueue_baseline:
+    if created and tuning.spec.enqueue_baseline:
         params = tuning.spec.baseline_params()
         if params is not None:
             study.enqueue_trial(params, user_attrs={BASELINE_TRIAL_ATTR: True})
     reclaimed = tuple(_reclaim(study)) if resume else ()
-    return _Opened(study, created and n_before == 0, n_before, baseline, reclaimed)
+    return _Opened(study, created, n_before, baseline, reclaimed)
 
 
 def worker_seed(seed: int, *, fresh: bool, index: int, n_before: int) -> int:
@@ -414,6 +416,8 @@ def run_tuning(tuning: Tuning, out_dir: str | Path | None = None, *, workers: in
     start = time.perf_counter()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"--workers must be a positive integer, got {workers!r}")
+    tuning.training_set()  # build (and check) both uncertainty sets before anything is written
+    tuning.holdout_set()
     out = Path(out_dir) if out_dir is not None else Path((tuning.base_raw.get("output") or {}).get("dir",
                                                                                                  "scara-tune"))
     if out.exists() and not out.is_dir():

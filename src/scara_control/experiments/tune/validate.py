@@ -17,6 +17,7 @@ the held-out samples with bootstrap confidence intervals.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -137,17 +138,18 @@ def bootstrap_interval(objective: Any, values: np.ndarray, reference: np.ndarray
 
         def stat(a: np.ndarray, b: np.ndarray, axis: int = -1) -> Any:
             return objective.aggregate(a, axis=axis) - objective.aggregate(b, axis=axis)
-    if x.size < 2 or not np.all(np.isfinite(np.concatenate(data))) or all(np.ptp(d) == 0 for d in data):
+    spread = np.ptp(x) if reference is None else np.ptp(x - data[1])
+    if x.size < 2 or not np.all(np.isfinite(np.concatenate(data))) or spread == 0:
         return point, point
     method = "percentile" if objective.over_samples == "worst" else "BCa"
-    rng = np.random.default_rng(seed)
-    res = bootstrap(data, stat, n_resamples=BOOTSTRAP_RESAMPLES, vectorized=True, paired=reference is not None,
-                    confidence_level=CONFIDENCE, method=method, rng=rng)
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    if not (math.isfinite(lo) and math.isfinite(hi)):  # BCa can fail on near-degenerate data
-        res = bootstrap(data, stat, n_resamples=BOOTSTRAP_RESAMPLES, vectorized=True, paired=reference is not None,
-                        confidence_level=CONFIDENCE, method="percentile", rng=rng)
+    for how in (method, "percentile"):
+        with warnings.catch_warnings():  # BCa can fail on near-degenerate data: then the percentile interval
+            warnings.simplefilter("ignore")
+            res = bootstrap(data, stat, n_resamples=BOOTSTRAP_RESAMPLES, vectorized=True, paired=reference is not None,
+                            confidence_level=CONFIDENCE, method=how, rng=np.random.default_rng(seed))
         lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        if math.isfinite(lo) and math.isfinite(hi):
+            break
     return lo, hi
 
 

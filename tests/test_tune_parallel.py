@@ -1,0 +1,119 @@
+"""scara tune in several processes: a study killed mid-run (SIGKILL) and resumed gives exactly the
+requested number of trials, none lost, none repeated; two processes share one storage; --workers."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+
+from test_tune_common import TINY, load_study, scara, write
+
+# Longer trials than TINY's (so that a kill lands inside one): 1 s runs, 8 training samples.
+SLOW = (TINY.replace("t_final = 0.2", "t_final = 1.0").replace("samples = 3", "samples = 8")
+        .replace("holdout_samples = 4", "holdout_samples = 3").replace("validate_pareto = 2", "validate_pareto = 0"))
+
+
+def _complete_params(study) -> list[tuple]:
+    import optuna
+
+    done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    return [tuple(sorted(t.params.items())) for t in done]
+
+
+def test_killed_then_resumed_gives_exactly_the_requested_trials(tmp_path):
+    import optuna
+
+    TS = optuna.trial.TrialState
+    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 14"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "scara_control.cli", "tune", str(path), "--out", str(out),
+                             "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    storage = out / "study.journal"
+    running_at_kill: list[int] = []
+    deadline = time.monotonic() + 240
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if storage.exists():
+                try:
+                    trials = load_study(storage).get_trials(deepcopy=False)
+                except (KeyError, ValueError):  # the study is being created
+                    trials = []
+                done = sum(t.state == TS.COMPLETE for t in trials)
+                running = [t.number for t in trials if t.state == TS.RUNNING and t.user_attrs.get("owner")]
+                if done >= 3 and running:
+                    proc.send_signal(signal.SIGKILL)
+                    running_at_kill = running
+                    break
+            time.sleep(0.01)
+    finally:
+        if proc.poll() is None and not running_at_kill:
+            proc.kill()
+        proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
+    assert running_at_kill, "the study was never caught with a running trial"
+    study = load_study(storage)
+    n_before = len(_complete_params(study))
+    assert n_before < 14
+    left = [t for t in study.get_trials(deepcopy=False) if t.state == TS.RUNNING]
+    assert [t.number for t in left] == running_at_kill  # the killed process left its trial RUNNING
+
+    res = scara("tune", str(path), "--out", str(out), "--quiet", "--resume")
+    assert res.returncode == 0, res.stderr
+    study = load_study(storage)
+    params = _complete_params(study)
+    assert len(params) == 14  # exactly the requested total
+    assert len(set(params)) == 14  # none repeated
+    trials = {t.number: t for t in study.get_trials(deepcopy=False)}
+    assert not any(t.state == TS.RUNNING for t in trials.values())
+    for n in running_at_kill:  # none lost: the interrupted gains ran again, as a new trial
+        assert trials[n].state == TS.FAIL
+        retry = [t for t in trials.values() if t.user_attrs.get("retry_of") == n]
+        assert len(retry) == 1 and retry[0].state == TS.COMPLETE and retry[0].params == trials[n].params
+    table = pd.read_parquet(out / "trials.parquet")
+    reason = table.loc[table["number"] == running_at_kill[0], "reason"].iloc[0]
+    assert reason.startswith("left running by a process that stopped; run again as trial")
+
+
+def test_two_processes_share_one_storage(tmp_path):
+    import optuna
+
+    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 30"))
+    storage = tmp_path / "shared.journal"
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    procs = [subprocess.Popen([sys.executable, "-m", "scara_control.cli", "tune", str(path), "--out",
+                               str(tmp_path / f"out{k}"), "--storage", f"journal:{storage}", "--resume", "--quiet"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env) for k in range(2)]
+    for p in procs:
+        p.wait(timeout=400)
+        assert p.returncode == 0, p.stderr.read().decode()
+    study = load_study(storage)
+    params = _complete_params(study)
+    assert len(params) == 30 and len(set(params)) == 30  # none lost, none duplicated
+    trials = study.get_trials(deepcopy=False)
+    owners = {t.user_attrs["owner"]["pid"] for t in trials if t.state == optuna.trial.TrialState.COMPLETE}
+    assert owners == {p.pid for p in procs}  # both processes ran trials
+    for t in trials:  # any other trial is a surplus one (both asked for the last), told FAIL unevaluated
+        if t.state != optuna.trial.TrialState.COMPLETE:
+            assert t.state == optuna.trial.TrialState.FAIL and "surplus" in t.user_attrs
+    assert sum(t.user_attrs.get("baseline", False) for t in trials) == 1  # enqueued once, by the creator
+
+
+def test_worker_processes(tmp_path):
+    import optuna
+
+    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 16"))
+    out = tmp_path / "out"
+    res = scara("tune", str(path), "--out", str(out), "--quiet", "--workers", "2")
+    assert res.returncode == 0, res.stderr
+    study = load_study(out / "study.journal")
+    params = _complete_params(study)
+    assert len(params) == 16 and len(set(params)) == 16
+    owners = {t.user_attrs["owner"]["pid"] for t in study.get_trials(deepcopy=False,
+                                                                       states=(optuna.trial.TrialState.COMPLETE,))}
+    assert len(owners) == 2
