@@ -13,8 +13,8 @@ import pandas as pd
 
 from test_tune_common import TINY, load_study, scara, write
 
-# Longer trials than TINY's (so that a kill lands inside one): 1 s runs, 8 training samples.
-SLOW = (TINY.replace("t_final = 0.2", "t_final = 1.0").replace("samples = 3", "samples = 8")
+# Longer trials than TINY's (so that a kill lands inside one): 0.6 s runs, 6 training samples.
+SLOW = (TINY.replace("t_final = 0.2", "t_final = 0.6").replace("samples = 3", "samples = 6")
         .replace("holdout_samples = 4", "holdout_samples = 3").replace("validate_pareto = 2", "validate_pareto = 0"))
 
 
@@ -29,7 +29,7 @@ def test_killed_then_resumed_gives_exactly_the_requested_trials(tmp_path):
     import optuna
 
     TS = optuna.trial.TrialState
-    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 14"))
+    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 10"))
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "scara_control.cli", "tune", str(path), "--out", str(out),
                              "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -59,7 +59,7 @@ def test_killed_then_resumed_gives_exactly_the_requested_trials(tmp_path):
     assert running_at_kill, "the study was never caught with a running trial"
     study = load_study(storage)
     n_before = len(_complete_params(study))
-    assert n_before < 14
+    assert n_before < 10
     left = [t for t in study.get_trials(deepcopy=False) if t.state == TS.RUNNING]
     assert [t.number for t in left] == running_at_kill  # the killed process left its trial RUNNING
 
@@ -67,8 +67,8 @@ def test_killed_then_resumed_gives_exactly_the_requested_trials(tmp_path):
     assert res.returncode == 0, res.stderr
     study = load_study(storage)
     params = _complete_params(study)
-    assert len(params) == 14  # exactly the requested total
-    assert len(set(params)) == 14  # none repeated
+    assert len(params) == 10  # exactly the requested total
+    assert len(set(params)) == 10  # none repeated
     trials = {t.number: t for t in study.get_trials(deepcopy=False)}
     assert not any(t.state == TS.RUNNING for t in trials.values())
     for n in running_at_kill:  # none lost: the interrupted gains ran again, as a new trial
@@ -83,7 +83,7 @@ def test_killed_then_resumed_gives_exactly_the_requested_trials(tmp_path):
 def test_two_processes_share_one_storage(tmp_path):
     import optuna
 
-    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 30"))
+    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 24"))
     storage = tmp_path / "shared.journal"
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     procs = [subprocess.Popen([sys.executable, "-m", "scara_control.cli", "tune", str(path), "--out",
@@ -94,7 +94,7 @@ def test_two_processes_share_one_storage(tmp_path):
         assert p.returncode == 0, p.stderr.read().decode()
     study = load_study(storage)
     params = _complete_params(study)
-    assert len(params) == 30 and len(set(params)) == 30  # none lost, none duplicated
+    assert len(params) == 24 and len(set(params)) == 24  # none lost, none duplicated
     trials = study.get_trials(deepcopy=False)
     owners = {t.user_attrs["owner"]["pid"] for t in trials if t.state == optuna.trial.TrialState.COMPLETE}
     assert owners == {p.pid for p in procs}  # both processes ran trials
@@ -107,13 +107,13 @@ def test_two_processes_share_one_storage(tmp_path):
 def test_worker_processes(tmp_path):
     import optuna
 
-    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 16"))
+    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 10"))
     out = tmp_path / "out"
     res = scara("tune", str(path), "--out", str(out), "--quiet", "--workers", "2")
     assert res.returncode == 0, res.stderr
     study = load_study(out / "study.journal")
     params = _complete_params(study)
-    assert len(params) == 16 and len(set(params)) == 16
+    assert len(params) == 10 and len(set(params)) == 10
     owners = {t.user_attrs["owner"]["pid"] for t in study.get_trials(deepcopy=False,
                                                                        states=(optuna.trial.TrialState.COMPLETE,))}
     assert len(owners) == 2

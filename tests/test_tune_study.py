@@ -198,3 +198,42 @@ def test_the_fast_path_equals_the_config_path():
         slow = e.with_overrides(ov).controllers[0]
         for x, y in zip(ctrl.pack(), slow.pack(), strict=True):
             np.testing.assert_array_equal(x, y)
+
+
+def test_pareto_set_is_optunas(tiny_run):
+    """Our non-dominated filter against Optuna's own (study.best_trials), all trials being feasible."""
+    from test_tune_common import load_study
+
+    _, out = tiny_run
+    trials = pd.read_parquet(out / "trials.parquet")
+    assert trials["feasible"].all()
+    ours = set(pd.read_csv(out / "pareto.csv")["number"])
+    theirs = {t.number for t in load_study(out / "study.journal").best_trials}
+    assert ours == theirs
+
+
+def test_best_trial_rule_by_hand():
+    from scara_control.experiments.tune.validate import pareto_mask, select_best
+
+    v = np.array([[0.5, 1.2], [0.9, 0.95], [0.7, 0.99], [2.0, 0.5]])
+    assert pareto_mask(v, ("minimize", "minimize")).tolist() == [True, True, True, True]
+    assert pareto_mask(np.vstack([v, [0.95, 1.0]]), ("minimize", "minimize")).tolist()[-1] is False
+    # ratios to the baseline (1, 1): rows 1 and 2 are no worse anywhere; log-sums -0.157 and -0.367
+    assert select_best(v, [1.0, 1.0], ("minimize", "minimize")) == 2
+    # none is no worse than (0.6, 0.9); worst ratios 1.333, 1.5, 1.167, 3.333: row 2
+    assert select_best(v, [0.6, 0.9], ("minimize", "minimize")) == 2
+    # a maximised objective uses the inverted ratio: row 3 (2.0 vs 1) is best on it
+    assert select_best(v[:, :1], [1.0], ("maximize",)) == 3
+
+
+def test_bootstrap_interval_of_a_mean():
+    from scara_control.experiments.tune.spec import Objective
+    from scara_control.experiments.tune.validate import bootstrap_interval
+
+    x = np.random.default_rng(0).normal(0.0, 1.0, 400)
+    lo, hi = bootstrap_interval(Objective("a", "rmse"), x, seed=1)
+    # the normal-theory interval of the mean: mean +- 1.96 s / sqrt(n), half-width about 0.098
+    half = 1.96 * np.std(x, ddof=1) / 20
+    assert lo < x.mean() < hi
+    assert abs((hi - lo) / 2 - half) < 0.15 * half
+    assert bootstrap_interval(Objective("a", "rmse"), x, x, seed=1) == (0.0, 0.0)  # paired, identical

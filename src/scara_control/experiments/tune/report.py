@@ -294,6 +294,7 @@ def _summary(tuning: Any, r: Results, storage: str, wall: float) -> dict[str, An
             "trial": r.best, "gains": tuned_values(tuning, r.best_gains), "overrides": r.best_gains,
             "values": {o.name: float(df.loc[df["number"] == r.best, f"value.{o.name}"].iloc[0])
                        for o in tuning.spec.objectives}},
+        "best_is_baseline": best_is_baseline(tuning, r),
         "pareto": list(r.pareto),
         "verdicts": [] if r.validation is None else list(r.validation.verdicts),
         "importance": r.importance,
@@ -460,6 +461,13 @@ def _reason_counts(df: Any) -> list[list[Any]]:
     return [[k, v] for k, v in sorted(kinds.items(), key=lambda kv: -kv[1])]
 
 
+def best_is_baseline(tuning: Any, r: Results) -> bool:
+    """Whether the best trial's gains are the baseline's (then nothing beat the baseline uniformly)."""
+    if r.best is None:
+        return False
+    return tuned_values(tuning, r.best_gains) == tuned_values(tuning, {})
+
+
 def _html(tuning: Any, r: Results, refs: list[FigureRef], storage: str, wall: float, path: Path) -> Path:
     spec = tuning.spec
     rep = Report(f"Tuning {tuning.name}")
@@ -478,6 +486,12 @@ def _html(tuning: Any, r: Results, refs: list[FigureRef], storage: str, wall: fl
         rep.paragraph("No trial was feasible: there are no tuned gains. See the infeasible trials below.")
     elif r.validation is None:
         rep.paragraph(f"Best trial {r.best}; no held-out set (no [uncertainty] table), so it is not validated.")
+    elif best_is_baseline(tuning, r):
+        rep.paragraph(f"No trial dominates the baseline on the training set: the best trial ({r.best}) has the "
+                      "baseline's own gains, so there are no tuned gains that are at least as good on every "
+                      "objective. The baseline lies on the Pareto front; the other Pareto trials below trade one "
+                      "objective for another (their held-out values are in the table and the figure).",
+                      cls="note")
     else:
         v = r.validation
         rep.paragraph(f"The best trial ({r.best}) against the baseline on the {v.n_samples} held-out samples "
@@ -544,6 +558,9 @@ def print_summary(output: Any) -> None:
     console = Console()
     if r.best is None:
         console.print("[red]no feasible trial[/red]: see report.html")
+    elif best_is_baseline(tuning, r):
+        console.print(f"no trial dominates the baseline on the training set: the best trial ({r.best}) has the "
+                      "baseline's gains; see the Pareto set in report.html")
     elif r.validation is not None:
         table = Table(title=f"tune {tuning.name}: best trial {r.best} vs the baseline on "
                             f"{r.validation.n_samples} held-out samples", title_justify="left")

@@ -58,7 +58,7 @@ CMA-ES (one objective), random search (a reference)."""
 SAMPLER_OPTIONS: dict[str, dict[str, str]] = {
     "tpe": {"n_startup_trials": "count", "n_ei_candidates": "positive-int", "multivariate": "bool"},
     "nsga2": {"population_size": "population", "mutation_prob": "probability", "crossover_prob": "probability"},
-    "cmaes": {"n_startup_trials": "count", "popsize": "population", "sigma0": "positive"},
+    "cmaes": {"n_startup_trials": "count", "popsize": "population"},
     "random": {},
 }
 """Keys of ``[tune.sampler_options]`` per sampler (passed to the Optuna sampler of that name)."""

@@ -125,11 +125,20 @@ def trial_result(score: Any, overrides: dict[str, Any], wall_s: float) -> dict[s
             "per_sample": [_finite_list(v) for v in score.per_sample]}
 
 
+PENALTY_SCALE = 1e3
+"""CMA-ES, which has no constraint handling in Optuna, sees an infeasible trial whose runs completed
+as ``f + PENALTY_SCALE (1 + |f|) v`` (``v``: the sum of the positive constraint values), so that it
+is ranked behind the feasible trials and by how far it is from feasibility."""
+
+
 def _optuna_values(score: Any, spec: Any) -> list[float]:
     values = list(score.values)
-    if spec.sampler not in _CONSTRAINED and not score.feasible:  # CMA-ES: no constraint handling
-        values = [INFEASIBLE_VALUE if o.direction == "minimize" else -INFEASIBLE_VALUE for o in spec.objectives]
-    return values
+    if spec.sampler in _CONSTRAINED or score.feasible:
+        return values
+    violation = sum(max(0.0, c) for c in score.constraints)
+    sign = [1.0 if o.direction == "minimize" else -1.0 for o in spec.objectives]
+    return [v if abs(v) >= INFEASIBLE_VALUE else v + s * PENALTY_SCALE * (1.0 + abs(v)) * violation
+            for v, s in zip(values, sign, strict=True)]
 
 
 # ============================================================================ preparing the study

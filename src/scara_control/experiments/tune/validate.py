@@ -3,10 +3,12 @@ the held-out samples with bootstrap confidence intervals.
 
 * :func:`trial_table`: every trial of the study (any state) as a :class:`pandas.DataFrame`.
 * :func:`pareto_mask`: the non-dominated rows of a table of objective values.
-* :func:`select_best`: among the feasible Pareto trials, the one whose worst objective, as a
-  ratio to the baseline's value on the training set (``f_k / f_k(baseline)`` minimised,
-  ``f_k(baseline) / f_k`` maximised), is smallest: the trial that improves most uniformly on the
-  baseline. With one objective, the best value.
+* :func:`select_best`: with ``r_k`` the ratio of objective k to the baseline's training value
+  (``f_k / f_k(baseline)`` minimised, ``f_k(baseline) / f_k`` maximised; < 1 is better), among
+  the feasible Pareto trials that are at least as good as the baseline on every objective
+  (all ``r_k <= 1``) the one with the largest overall improvement (smallest ``sum_k log r_k``);
+  if there is none, the one whose worst ratio is smallest (the baseline itself when it is on the
+  front). With one objective, the best value.
 * :func:`holdout_validation`: the baseline, the best trial and up to ``validate_pareto`` other
   Pareto trials (spread along the front) re-run on the held-out samples in one batch. Per
   candidate and objective: the value, its 95 % bootstrap confidence interval over the samples
@@ -109,14 +111,17 @@ def select_best(values: np.ndarray, baseline: Sequence[float], directions: Seque
     if v.shape[1] == 1:
         return int(np.argmin(v[:, 0]) if minimize[0] else np.argmax(v[:, 0]))
     if np.all(np.isfinite(b)) and np.all(b > 0) and np.all(v > 0):
-        ratio = np.where(minimize, v / b, b / v)
+        ratio = np.where(minimize, v / b, b / v)  # < 1: better than the baseline
     else:  # no usable baseline: the objectives scaled to [0, 1] over the front
         lo, hi = v.min(axis=0), v.max(axis=0)
         span = np.where(hi > lo, hi - lo, 1.0)
-        ratio = np.where(minimize, (v - lo) / span, (hi - v) / span)
+        ratio = 1e-12 + np.where(minimize, (v - lo) / span, (hi - v) / span)
+    no_worse = np.all(ratio <= 1.0, axis=1)
+    if no_worse.any():  # the largest overall improvement among the trials at least as good everywhere
+        score = np.where(no_worse, np.log(ratio).sum(axis=1), np.inf)
+        return int(np.argmin(score))
     worst = ratio.max(axis=1)
-    order = np.lexsort((ratio.sum(axis=1), worst))
-    return int(order[0])
+    return int(np.lexsort((ratio.sum(axis=1), worst))[0])
 
 
 def bootstrap_interval(objective: Any, values: np.ndarray, reference: np.ndarray | None = None, *,
