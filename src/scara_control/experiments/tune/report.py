@@ -312,7 +312,7 @@ def _save(fig: Figure, path: Path, fmt: str) -> Path:
 
 def _log_if_wide(ax: Any, values: np.ndarray, axis: str = "y") -> None:
     v = values[np.isfinite(values)]
-    if v.size and np.all(v > 0) and v.max() / v.min() > 100:
+    if v.size and np.all(v > 0) and v.max() / v.min() > 10:
         (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
 
 
