@@ -237,3 +237,16 @@ def test_bootstrap_interval_of_a_mean():
     assert lo < x.mean() < hi
     assert abs((hi - lo) / 2 - half) < 0.15 * half
     assert bootstrap_interval(Objective("a", "rmse"), x, x, seed=1) == (0.0, 0.0)  # paired, identical
+
+
+def test_an_sqlite_storage_resumed_to_more_trials(tmp_path):
+    from test_tune_common import load_study
+
+    path = write(tmp_path)
+    db = tmp_path / "studies" / "tiny.db"
+    args = ["tune", str(path), "--out", str(tmp_path / "out"), "--quiet", "--storage", str(db)]
+    assert main([*args, "--trials", "3"]) == 0
+    assert main([*args, "--trials", "5", "--resume"]) == 0
+    study = load_study(db)
+    assert [t.state.name for t in study.trials] == ["COMPLETE"] * 5
+    assert "database sqlite:///" in (tmp_path / "out" / "report.html").read_text()

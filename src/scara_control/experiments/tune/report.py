@@ -477,9 +477,15 @@ def _html(tuning: Any, r: Results, refs: list[FigureRef], storage: str, wall: fl
     complete = df[df["state"] == "COMPLETE"] if len(df) else df
     n_feas = int(complete["feasible"].sum()) if len(complete) else 0
     other = df[df["state"] != "COMPLETE"] if len(df) else df
+    span = ""
+    if len(complete):
+        start, end = complete["datetime_start"].min(), complete["datetime_complete"].max()
+        took = (end - start).total_seconds()
+        span = (f" The trials ran from {start:%Y-%m-%d %H:%M:%S} to {end:%H:%M:%S} ({took:.0f} s; "
+                f"median {complete['eval_s'].median():.3g} s to evaluate one trial).")
     rep.paragraph(f"Study in {storage}: {len(complete)} complete trials ({n_feas} feasible, {len(complete) - n_feas} "
-                  f"infeasible), {len(other)} other (failed, surplus or waiting); wall time up to the report "
-                  f"{wall:.1f} s.", cls="note")
+                  f"infeasible), {len(other)} other (failed, surplus or waiting).{span} This process took {wall:.1f} s "
+                  "up to the report.", cls="note")
 
     rep.heading("Verdict")
     if r.best is None:
