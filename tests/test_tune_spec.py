@@ -132,6 +132,9 @@ def test_sentences_come_from_the_objects():
     assert "Training: 3 samples (seed 1)" in a and "Training: 2 samples (seed 1)" in b
     assert "robot.payload ~ uniform(0, 5)" in a
     assert "lam = [30, 30, 35, 35]" in a  # the baseline, read from the built controller
+    assert "Baseline (the 'thesis' preset's gains," in a
+    c = " ".join(describe_problem(load_tuning_text(TINY.replace('preset = "thesis"\ngravity', 'gravity'), "c.toml")))
+    assert "Baseline (the FSMC defaults," in c
 
 
 def test_the_cli_does_not_import_optuna():

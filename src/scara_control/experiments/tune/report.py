@@ -116,6 +116,18 @@ def tuned_values(tuning: Any, overrides: dict[str, Any]) -> dict[str, Any]:
     return {g.name: known[g.name][2] for g in tuning.spec.gains}
 
 
+def baseline_label(tuning: Any) -> str:
+    """What the baseline is, from the controller's table: a preset's gains, the class defaults, or
+    gains given in the config."""
+    table = tuning.nominal.raw["controllers"][0]
+    known = tunable_gains(tuning.controller)
+    given = [k for k in table if k in known] + (["fuzzy"] if "fuzzy" in table else [])
+    preset = table.get("preset")
+    if preset is not None:
+        return f"the {preset!r} preset's gains" + (" with changes" if given else "")
+    return "the configured gains" if given else f"the {table.get('type')} defaults"
+
+
 def describe_problem(tuning: Any) -> list[str]:
     """Sentences saying what is tuned, on what, and how (generated from the objects)."""
     spec, exp = tuning.spec, tuning.nominal
@@ -129,7 +141,7 @@ def describe_problem(tuning: Any) -> list[str]:
         f"nominal case), reference {ref!r}, t_final = {exp.t_final:g} s, dt = {opts.dt:g} s, control_dt = "
         f"{opts.sample_period:g} s, integrator {opts.integrator}; nominal perturbations: "
         f"{_perturbation_sentence(exp)}.",
-        f"Baseline (the controller as configured): {_gains_text(tuned_values(tuning, {}))}.",
+        f"Baseline ({baseline_label(tuning)}, the controller as configured): {_gains_text(tuned_values(tuning, {}))}.",
     ]
     if spec.uncertainty is None:
         out.append("No uncertainty set: the gains are tuned on the nominal case alone, and there is no held-out set.")
@@ -334,7 +346,8 @@ def plot_history(tuning: Any, r: Results) -> Figure:
             order = feas.sort_values("number")
             run = (np.minimum if o.direction == "minimize" else np.maximum).accumulate(order[col].to_numpy(float))
             ax.step(order["number"], run, where="post", color="k", lw=1.2, label="best so far")
-        ax.axhline(float(r.baseline["values"][k]), color="C2", ls="--", lw=1, label="baseline (training)")
+        ax.axhline(float(r.baseline["values"][k]), color="C2", ls="--", lw=1,
+                   label=f"baseline: {baseline_label(tuning)} (training)")
         _log_if_wide(ax, np.concatenate([feas[col].to_numpy(float), [float(r.baseline["values"][k])]]))
         ax.set_xlabel("trial number [-]")
         ax.set_ylabel(o.axis_label())
@@ -368,7 +381,7 @@ def plot_pareto(tuning: Any, r: Results) -> Figure | None:
             b = feas[feas["number"] == r.best]
             ax.plot(b[xi], b[yj], "o", ms=11, mfc="none", mec="C3", mew=1.6, label=f"best (trial {r.best})")
         base = r.baseline["values"]
-        ax.plot([base[i]], [base[j]], "*", ms=13, color="C2", mec="k", label="baseline gains")
+        ax.plot([base[i]], [base[j]], "*", ms=13, color="C2", mec="k", label=f"baseline: {baseline_label(tuning)}")
         _log_if_wide(ax, np.append(feas[xi].to_numpy(float), base[i]), "x")
         _log_if_wide(ax, np.append(feas[yj].to_numpy(float), base[j]), "y")
         ax.set_xlabel(objs[i].axis_label())
