@@ -590,6 +590,6 @@ def print_summary(output: Any) -> None:
                           f"{_g(x.get('diff'))} [{_g(x.get('diff_low'))}, {_g(x.get('diff_high'))}]",
                           escape(x["verdict"]))
         console.print(table)
-    console.print(f"wrote {BEST_FILE if r.best is not None else ''} trials.parquet, pareto.csv, figures and "
-                  f"report.html to {output.out_dir} in {output.wall_time_s:.1f} s ({output.trials_run} trials run "
+    files = ([BEST_FILE] if r.best is not None else []) + ["trials.parquet", "pareto.csv", "figures"]
+    console.print(f"wrote {', '.join(files)} and report.html to {output.out_dir} in {output.wall_time_s:.1f} s ({output.trials_run} trials run "
                   f"here, {output.trials_before} before)")

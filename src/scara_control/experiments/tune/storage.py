@@ -112,8 +112,8 @@ class StorageSpec:
                 Path(self.url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
             return optuna.storages.RDBStorage(self.url, engine_kwargs=_engine_kwargs(self.url))
         except ImportError as exc:
-            raise ConfigError(f"--storage {self.url}: needs the package {exc.name!r} (pip install {exc.name})"
-                              ) from None
+            what = f"the package {exc.name!r}" if exc.name else "a package that is not installed"
+            raise ConfigError(f"--storage {self.url}: needs {what} ({' '.join(str(exc).split())[:160]})") from None
         except ConfigError:
             raise
         except Exception as exc:  # noqa: BLE001 - any driver's error: one line naming the storage

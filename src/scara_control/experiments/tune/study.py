@@ -431,11 +431,17 @@ def run_tuning(tuning: Tuning, out_dir: str | Path | None = None, *, workers: in
                                                                                                  "scara-tune"))
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{out}: exists and is not a folder")
+    new_folder = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     spec = tuning.spec
     store = ST.parse_storage(storage, out)
     n_threads = spec.threads or max(1, _cpus() // workers)
-    opened = _open_study(tuning, store, resume=resume, seed=spec.seed, n_threads=n_threads)
+    try:
+        opened = _open_study(tuning, store, resume=resume, seed=spec.seed, n_threads=n_threads)
+    except ConfigError:
+        if new_folder and not any(out.iterdir()):  # leave nothing behind for a study that never started
+            out.rmdir()
+        raise
     study = opened.study
     if not quiet:
         train = tuning.training_set()
