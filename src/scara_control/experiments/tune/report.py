@@ -591,5 +591,5 @@ def print_summary(output: Any) -> None:
                           escape(x["verdict"]))
         console.print(table)
     files = ([BEST_FILE] if r.best is not None else []) + ["trials.parquet", "pareto.csv", "figures"]
-    console.print(f"wrote {', '.join(files)} and report.html to {output.out_dir} in {output.wall_time_s:.1f} s ({output.trials_run} trials run "
-                  f"here, {output.trials_before} before)")
+    console.print(f"wrote {', '.join(files)} and report.html to {output.out_dir} in {output.wall_time_s:.1f} s "
+                  f"({output.trials_run} trials run here, {output.trials_before} before)")
