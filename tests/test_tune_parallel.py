@@ -117,3 +117,71 @@ def test_worker_processes(tmp_path):
     owners = {t.user_attrs["owner"]["pid"] for t in study.get_trials(deepcopy=False,
                                                                        states=(optuna.trial.TrialState.COMPLETE,))}
     assert len(owners) == 2
+
+
+def test_ctrl_c_closes_the_running_trial_and_queues_its_gains(tmp_path):
+    import optuna
+
+    TS = optuna.trial.TrialState
+    path = write(tmp_path, SLOW.replace("trials = 6", "trials = 10"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "scara_control.cli", "tune", str(path), "--out", str(out),
+                             "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    storage = out / "study.journal"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            trials = load_study(storage).get_trials(deepcopy=False) if storage.exists() else []
+        except (KeyError, ValueError):
+            trials = []
+        if sum(t.state == TS.COMPLETE for t in trials) >= 2:
+            proc.send_signal(signal.SIGINT)
+            break
+        time.sleep(0.02)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode()
+    assert "continue with --resume" in err.decode()
+    study = load_study(storage)
+    # the trial being evaluated is closed (a Ctrl-C inside Optuna's own ask() may leave one RUNNING,
+    # with no owner yet: --resume reclaims that one)
+    assert not [t for t in study.get_trials(deepcopy=False) if t.state == TS.RUNNING and "owner" in t.user_attrs]
+    stopped = [t for t in study.get_trials(deepcopy=False) if "interrupted" in t.user_attrs]
+    assert all(t.state == TS.FAIL for t in stopped)
+    assert scara("tune", str(path), "--out", str(out), "--quiet", "--resume").returncode == 0
+    study = load_study(storage)
+    params = _complete_params(study)
+    assert len(params) == 10 and len(set(params)) == 10
+    for t in stopped:  # its gains were queued again and ran after the resume
+        retry = [w for w in study.get_trials(deepcopy=False) if w.user_attrs.get("retry_of") == t.number]
+        assert len(retry) == 1 and retry[0].state == TS.COMPLETE and retry[0].params == t.params
+
+
+def test_stale_trials(monkeypatch):
+    """Who owns a running trial: this host's live process, a dead one, another host's fresh or old lease."""
+    import datetime as dt
+    import socket
+    from types import SimpleNamespace
+
+    from scara_control.experiments.tune import storage as ST
+
+    now = dt.datetime.now()
+
+    def trial(owner=None, alive_at=None, started=now):
+        attrs = {} if owner is None else {"owner": owner}
+        if alive_at is not None:
+            attrs["alive_at"] = alive_at
+        return SimpleNamespace(user_attrs=attrs, datetime_start=started)
+
+    me = ST.owner()
+    assert not ST.is_stale(trial(me))
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    assert ST.is_stale(trial({"host": socket.gethostname(), "pid": int(dead.stdout), "start": None}))
+    assert ST.is_stale(trial({**me, "start": "1"}))  # the pid was reused by another process
+    far = {"host": "another-host", "pid": 1, "start": "5"}
+    assert not ST.is_stale(trial(far, alive_at=time.time() - 10))
+    assert ST.is_stale(trial(far, alive_at=time.time() - ST.LEASE_S - 1))
+    assert not ST.is_stale(trial(far, started=now - dt.timedelta(seconds=30)))
+    assert ST.is_stale(trial(far, started=now - dt.timedelta(seconds=ST.LEASE_S + 1)))
+    assert not ST.is_stale(trial(None))
+    assert ST.is_stale(trial(None, started=now - dt.timedelta(seconds=ST.UNOWNED_GRACE_S + 1)))

@@ -294,7 +294,7 @@ def run_worker(tuning: Tuning, store: ST.StorageSpec, *, n_trials: int, seed: in
             continue
         trial = study.ask(dists)
         told = False
-        try:
+        try:  # from here on, an interruption closes the trial (FAIL) and queues its gains again
             trial.set_user_attr(ST.OWNER_ATTR, me)
             ahead = sum(t.state in (TS.COMPLETE, TS.RUNNING) and t.number < trial.number
                         for t in study.get_trials(deepcopy=False))
