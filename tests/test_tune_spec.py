@@ -55,6 +55,7 @@ def _change(old: str, new: str) -> str:
     (_change('distribution = "uniform"\nlow = 0.0\nhigh = 5.0', 'distribution = "uniform"\nlow = 5.0\nhigh = 1.0'),
      ["uncertainty.parameters[0].high: must be greater than low"]),
     (_change("[tune]", "[tunes]\n[tune]"), ["tiny.toml: tunes: unknown key (did you mean 'tune'?)"]),
+    (_change("seed = 1\n", 'seed = 1\nsampler = "sobl"\n'), ["uncertainty.sampler: expected one of", "'sobol'"]),
     (_change('[[controllers]]', '[[controllers]]\ntype = "SMC"\n[[controllers]]'),
      ["controllers: a tuning config has exactly one [[controllers]] table", "got 2"]),
     (_change('name = "chattering"', 'name = "accuracy"'), ["tune.objectives[1].name: 'accuracy' is already"]),
@@ -130,6 +131,10 @@ def test_sentences_come_from_the_objects():
     assert "Plant: rigid-body model" in a and "Plant: thesis model" in b
     assert "gravity compensation on" in a and "gravity compensation off" in b
     assert "Training: 3 samples (seed 1)" in a and "Training: 2 samples (seed 1)" in b
+    assert "the sweep's 'sobol' sampler" in a
+    lhs = TINY.replace("seed = 1\n", 'seed = 1\nsampler = "lhs"\n')
+    d = " ".join(describe_problem(load_tuning_text(lhs, "d.toml")))
+    assert "the sweep's 'lhs' sampler" in d
     assert "robot.payload ~ uniform(0, 5)" in a
     assert "lam = [30, 30, 35, 35]" in a  # the baseline, read from the built controller
     assert "Baseline (the 'thesis' preset's gains," in a

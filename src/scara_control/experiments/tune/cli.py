@@ -36,7 +36,7 @@ def _seed(text: str) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     """Tune the gains of the config's controller; write best.toml, tables, figures and report.html."""
-    from scara_control.experiments.commands import parse_overrides
+    from scara_control.experiments.config import parse_overrides
     from scara_control.experiments.tune.problem import load_tuning
     from scara_control.experiments.tune.study import run_tuning
 

@@ -91,6 +91,8 @@ class SampleSet:
         The seed the samples were drawn with (None: the nominal case alone).
     labels : tuple of str
         What varies: ``key ~ distribution`` per uncertain parameter.
+    sampler : str or None
+        How the samples were drawn (``[sweep] sampler``; None: the nominal case alone).
     """
 
     name: str
@@ -100,11 +102,12 @@ class SampleSet:
     model_only: bool
     seed: int | None = None
     labels: tuple[str, ...] = ()
+    sampler: str | None = None
 
     @classmethod
     def build(cls, name: str, nominal: Experiment, experiments: Sequence[Experiment],
               overrides: Sequence[Mapping[str, Any]], *, seed: int | None = None,
-              labels: Sequence[str] = ()) -> SampleSet:
+              labels: Sequence[str] = (), sampler: str | None = None) -> SampleSet:
         """Check that the samples can share one batch and whether the fast path applies.
 
         Raises ``ValueError`` naming the first sample that changes the reference, the timing, the
@@ -131,7 +134,7 @@ class SampleSet:
         model_only = all(_same_pack(base.replace(model=e.controllers[0].model), e.controllers[0])
                          for e in experiments)
         return cls(name, nominal, tuple(experiments), tuple(dict(o) for o in overrides), model_only, seed,
-                   tuple(labels))
+                   tuple(labels), sampler)
 
     def __len__(self) -> int:
         return len(self.experiments)

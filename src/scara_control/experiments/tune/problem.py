@@ -102,8 +102,11 @@ class Tuning:
         from scara_control.experiments.sweep import load_sweep_text
 
         samples, seed = (unc.samples, unc.seed) if which == "training" else (unc.holdout_samples, unc.holdout_seed)
-        raw = {**self.base_raw, "sweep": {"mode": "monte-carlo", "samples": samples, "seed": seed,
-                                          "parameters": [dict(p) for p in unc.parameters]}}
+        table: dict[str, Any] = {"mode": "monte-carlo", "samples": samples, "seed": seed,
+                                 "parameters": [dict(p) for p in unc.parameters]}
+        if unc.sampler is not None:
+            table["sampler"] = unc.sampler
+        raw = {**self.base_raw, "sweep": table}
         label = "uncertainty" if which == "training" else "uncertainty (held-out)"
         try:
             sweep = load_sweep_text(tomli_w.dumps(raw), self.source, check_samples=False)
@@ -120,7 +123,8 @@ class Tuning:
                 raise ConfigError(f"{self.source}: {label} sample {s} ({shown}): {message}") from None
         try:
             return SampleSet.build(which, self.nominal, experiments, overrides, seed=seed,
-                                   labels=[f"{p.key} ~ {p.label()}" for p in sweep.spec.parameters])
+                                   labels=[f"{p.key} ~ {p.label()}" for p in sweep.spec.parameters],
+                                   sampler=sweep.spec.sampler)
         except ValueError as exc:
             raise ConfigError(f"{self.source}: uncertainty: {exc}") from None
 

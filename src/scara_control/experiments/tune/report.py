@@ -148,7 +148,8 @@ def describe_problem(tuning: Any) -> list[str]:
     else:
         u = spec.uncertainty
         out.append(f"Uncertainty set: {'; '.join(train.labels)}. Training: {u.samples} samples (seed {u.seed}); "
-                   f"held-out: {u.holdout_samples} samples (seed {u.holdout_seed}), never seen in tuning.")
+                   f"held-out: {u.holdout_samples} samples (seed {u.holdout_seed}), never seen in tuning; both drawn "
+                   f"by the sweep's {train.sampler!r} sampler.")
     out += [f"Objective {o.describe()}" for o in spec.objectives]
     if spec.constraints:
         out.append("Constraints: " + "; ".join(c.describe() for c in spec.constraints)

@@ -75,7 +75,7 @@ _TUNE_KEYS = ("trials", "seed", "sampler", "sampler_options", "gains", "objectiv
 _GAIN_KEYS = ("low", "high", "log", "per_joint")
 _OBJECTIVE_KEYS = ("metric", "name", "over_samples", "weights", "normalize", "direction")
 _CONSTRAINT_KEYS = ("metric", "max")
-_UNCERTAINTY_KEYS = ("samples", "seed", "holdout_samples", "holdout_seed", "parameters")
+_UNCERTAINTY_KEYS = ("samples", "seed", "holdout_samples", "holdout_seed", "sampler", "parameters")
 _MAX_SEED = 2**63
 DEFAULT_TRIALS = 100
 DEFAULT_VALIDATE_PARETO = 8
@@ -476,13 +476,16 @@ def _read_constraint(source: str, data: Any, path: str) -> Constraint:
 class UncertaintySpec:
     """The uncertainty set: ``samples`` training samples drawn with ``seed`` and
     ``holdout_samples`` held-out samples drawn with ``holdout_seed`` (never seen in tuning), by
-    the sweep's Monte Carlo sampler from the same ``parameters`` (``[[sweep.parameters]]`` syntax)."""
+    the sweep's Monte Carlo sampler (``sampler``, as ``[sweep] sampler``) from the same
+    ``parameters`` (``[[sweep.parameters]]`` syntax)."""
 
     samples: int
     seed: int
     holdout_samples: int
     holdout_seed: int
     parameters: tuple[dict[str, Any], ...]
+    sampler: str | None = None
+    """``[sweep] sampler`` of both sets (checked by the sweep); None: the sweep's default."""
 
 
 def _read_uncertainty(source: str, data: Any) -> UncertaintySpec | None:
@@ -503,8 +506,11 @@ def _read_uncertainty(source: str, data: Any) -> UncertaintySpec | None:
     if not params:
         raise t.error("parameters", "expected at least one [[uncertainty.parameters]] table (or leave out "
                                     "[uncertainty] to tune on the nominal case alone)")
+    sampler = t.data.get("sampler")
+    if sampler is not None and not isinstance(sampler, str):
+        raise t.error("sampler", f"expected a string (a sampler of [sweep]), got {_show(sampler)}")
     return UncertaintySpec(samples=samples, seed=seed, holdout_samples=t.integer("holdout_samples", samples, low=1),
-                           holdout_seed=holdout_seed, parameters=tuple(params))
+                           holdout_seed=holdout_seed, parameters=tuple(params), sampler=sampler)
 
 
 # ============================================================================ the [tune] table
