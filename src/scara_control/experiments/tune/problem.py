@@ -12,7 +12,6 @@ no held-out sample equals a training sample (checked when the sets are built). W
 from __future__ import annotations
 
 import json
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,8 +27,9 @@ from scara_control.experiments.config import (
     plain_data,
     read_config_file,
 )
+from scara_control.experiments.config.schema import parse_toml, suggest
 from scara_control.experiments.tune.objective import SampleSet
-from scara_control.experiments.tune.spec import TuneSpec, did_you_mean, read_spec
+from scara_control.experiments.tune.spec import TuneSpec, read_spec
 
 __all__ = ["Tuning", "load_tuning", "load_tuning_text", "TUNING_TABLES"]
 
@@ -151,26 +151,19 @@ def _check_disjoint(source: str, holdout: SampleSet, training: SampleSet) -> Non
                               "parameter or a noise, or change holdout_seed")
 
 
-def _parse(text: str, source: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: invalid TOML: {exc}") from None
-
-
 def load_tuning_text(text: str, source: str = "<string>", *, overrides: Mapping[str, Any] | None = None) -> Tuning:
     """Read and validate a tuning config from TOML text (``source`` names it in error messages).
 
     ``overrides`` (``--set``) apply to the whole config, ``[tune]`` included
     (``{"tune.trials": 20}``). The uncertainty sets are built when first asked for.
     """
-    raw = _parse(text, source)
+    raw = parse_toml(text, source)
     overrides = dict(overrides or {})
     if overrides:
         raw = apply_overrides(raw, overrides)
     for key in raw:
-        if key not in TUNING_TABLES and did_you_mean(key, TUNING_TABLES):
-            raise ConfigError(f"{source}: {key}: unknown key{did_you_mean(key, TUNING_TABLES)}")
+        if key not in TUNING_TABLES and suggest(key, TUNING_TABLES):
+            raise ConfigError(f"{source}: {key}: unknown key{suggest(key, TUNING_TABLES)}")
     base_raw = {k: v for k, v in raw.items() if k not in TUNING_TABLES}
     default_name = Path(source).stem if source and not source.startswith("<") else "tuning"
     nominal = build_experiment(base_raw, source=source, default_name=default_name)

@@ -21,9 +21,7 @@ controller refuses fails here, naming the bound.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import inspect
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -33,6 +31,7 @@ import numpy as np
 
 from scara_control.control.fuzzy import FuzzyGainScheduler
 from scara_control.experiments.config import ConfigError, Experiment, apply_overrides, build_experiment
+from scara_control.experiments.config.schema import REQUIRED, Context, Section, is_number, show, suggest
 from scara_control.metrics import METRIC_INFO, METRIC_NAMES, metric_unit
 from scara_control.model.params import JOINT_NAMES
 
@@ -47,7 +46,6 @@ __all__ = [
     "Objective",
     "TuneSpec",
     "UncertaintySpec",
-    "did_you_mean",
     "read_spec",
     "tunable_gains",
 ]
@@ -82,115 +80,50 @@ DEFAULT_VALIDATE_PARETO = 8
 
 
 # ============================================================================ reading values
-def _show(v: Any) -> str:
-    """A value as TOML would spell it (for error messages)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, dict):
-        return "a table"
-    if isinstance(v, list):
-        return "[" + ", ".join(_show(x) for x in v) + "]"
-    if isinstance(v, str):
-        return json.dumps(v)
-    return repr(v)
-
-
-def did_you_mean(word: str, choices: Any) -> str:
-    """`` (did you mean 'x'?)`` for the closest of ``choices``, or an empty string."""
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-class _Table:
-    """One table of the tuning config being read: the file, its key path and its allowed keys."""
+class _Table(Section):
+    """A table of the tuning config (the config layer's :class:`Section`) with the range checks
+    of ``[tune]`` and ``[uncertainty]``."""
 
     def __init__(self, source: str, data: Any, path: str, allowed: tuple[str, ...]) -> None:
-        self.source, self.path = source, path
-        if not isinstance(data, dict):
-            raise self.error("", f"expected a table, got {_show(data)}")
-        for key in data:
-            if key not in allowed:
-                listed = f" (allowed: {', '.join(allowed)})"
-                raise self.error(key, "unknown key" + (did_you_mean(key, allowed) or listed))
-        self.data = data
+        super().__init__(Context(source), data, path, allowed)
 
-    def key(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path and key else (self.path or key)
+    @property
+    def source(self) -> str:
+        return self.ctx.source
 
     def error(self, key: str, message: str) -> ConfigError:
-        return ConfigError(f"{self.source}: {self.key(key)}: {message}")
+        return self.ctx.error(self.key(key) if key else self.path, message)
 
-    def __contains__(self, key: str) -> bool:
-        return key in self.data
-
-    def integer(self, key: str, default: int, *, low: int, high: int | None = None) -> int:
-        v = self.data.get(key, default)
-        if not isinstance(v, int) or isinstance(v, bool):
-            raise self.error(key, f"expected an integer, got {_show(v)}")
+    def bounded(self, key: str, default: int, *, low: int, high: int | None = None) -> int:
+        """An integer ``>= low`` (and ``< high``)."""
+        v = self.integer(key, default)
         if v < low or (high is not None and v >= high):
             bound = f"in [{low}, {'2**63' if high == _MAX_SEED else high})" if high is not None else f">= {low}"
             raise self.error(key, f"must be an integer {bound}, got {v}")
         return v
 
-    def boolean(self, key: str, default: bool) -> bool:
-        v = self.data.get(key, default)
-        if not isinstance(v, bool):
-            raise self.error(key, f"expected true or false, got {_show(v)}")
-        return v
-
-    def number(self, key: str, default: float | None = None) -> float:
-        if key not in self.data and default is not None:
-            return default
-        if key not in self.data:
-            raise self.error(key, "missing required key")
-        v = self.data[key]
-        if not _is_number(v) or not math.isfinite(v):
-            raise self.error(key, f"expected a finite number, got {_show(v)}")
+    def finite(self, key: str) -> float:
+        """A required finite number."""
+        v = self.number(key)
+        if not math.isfinite(v):
+            raise self.error(key, f"expected a finite number, got {show(v)}")
         return float(v)
 
-    def choice(self, key: str, default: str | None, choices: tuple[str, ...]) -> str:
+    def joint_vector(self, key: str, default: Any = REQUIRED, *, allow_inf: bool = False) -> tuple[float, ...]:
+        """Four finite numbers (q1, q2, d3, q4) or one for all four; with ``allow_inf`` also "inf"."""
         if key not in self.data:
-            if default is None:
-                raise self.error(key, f"missing required key (one of {', '.join(map(json.dumps, choices))})")
-            return default
-        v = self.data[key]
-        listed = ", ".join(json.dumps(c) for c in choices)
-        if not isinstance(v, str) or v not in choices:
-            hint = did_you_mean(v, choices) if isinstance(v, str) else ""
-            raise self.error(key, f"expected one of {listed}, got {_show(v)}{hint}")
-        return v
-
-    def joint_vector(self, key: str, default: Any = None, *, allow_inf: bool = False) -> tuple[float, ...]:
-        """Four numbers (q1, q2, d3, q4) or one for all four; with ``allow_inf`` also "inf"."""
-        if key not in self.data:
-            if default is None:
-                raise self.error(key, "missing required key")
-            return tuple(default)
-
-        def item(path: str, x: Any) -> float:
-            if allow_inf and isinstance(x, str) and x.strip().lower() in ("inf", "+inf", "infinity"):
-                return math.inf
-            if not _is_number(x) or not math.isfinite(x):
+            return tuple(self.vector(key, default))
+        values = self.vector(key, inf_string=allow_inf)
+        for i, x in enumerate(values):
+            if not math.isfinite(x) and not (allow_inf and x == math.inf):
+                at = f"{key}[{i}]" if isinstance(self.data[key], list) else key
                 extra = ' or "inf"' if allow_inf else ""
-                raise self.error(path, f"expected a finite number{extra}, got {_show(x)}")
-            return float(x)
+                raise self.error(at, f"expected a finite number{extra}, got {show(x)}")
+        return tuple(float(x) for x in values)
 
-        v = self.data[key]
-        if isinstance(v, list):
-            if len(v) != 4:
-                raise self.error(key, f"expected 4 numbers (q1, q2, d3, q4) or one number, got {len(v)}")
-            return tuple(item(f"{key}[{i}]", x) for i, x in enumerate(v))
-        return (item(key, v),) * 4
-
-    def tables(self, key: str) -> list[Any]:
-        v = self.data.get(key, [])
-        if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
-            raise self.error(key, f"expected an array of tables ([[{self.key(key)}]]), got {_show(v)}")
-        return v
+    def table_list(self, key: str) -> list[Any]:
+        """An array of tables, empty if absent."""
+        return self.tables(key) or []
 
 
 # ============================================================================ gains
@@ -281,9 +214,9 @@ def tunable_gains(ctrl: Any) -> dict[str, tuple[str, bool, Any]]:
         if not f.init:
             continue
         v = getattr(ctrl, f.name)
-        if _is_number(v):
+        if is_number(v):
             out[f.name] = (f.name, True, float(v))
-        elif isinstance(v, tuple) and len(v) == 4 and all(_is_number(x) for x in v):
+        elif isinstance(v, tuple) and len(v) == 4 and all(is_number(x) for x in v):
             out[f.name] = (f.name, False, tuple(float(x) for x in v))
         elif isinstance(v, FuzzyGainScheduler):
             for key in _scheduler_keys():
@@ -298,7 +231,7 @@ def tunable_gains(ctrl: Any) -> dict[str, tuple[str, bool, Any]]:
 def _read_gain(t: _Table, name: str, data: Any, gains: dict[str, tuple[str, bool, Any]], kind: str) -> Gain:
     if name not in gains:
         known = ", ".join(gains)
-        raise t.error(name, f"unknown gain of {kind}" + (did_you_mean(name, gains) or f" (its gains: {known})"))
+        raise t.error(name, f"unknown gain of {kind}" + (suggest(name, gains) or f" (its gains: {known})"))
     sub, scalar, baseline = gains[name]
     g = _Table(t.source, data, t.key(name), _GAIN_KEYS)
     for key in ("low", "high"):
@@ -310,7 +243,7 @@ def _read_gain(t: _Table, name: str, data: Any, gains: dict[str, tuple[str, bool
     if per_joint:
         low, high = g.joint_vector("low"), g.joint_vector("high")
     else:
-        low, high = (g.number("low"),), (g.number("high"),)
+        low, high = (g.finite("low"),), (g.finite("high"),)
     for i, (lo, hi) in enumerate(zip(low, high, strict=True)):
         at = f"high[{i}]" if isinstance(g.data["high"], list) else "high"
         if not lo < hi:
@@ -332,7 +265,7 @@ def _check_bounds(t: _Table, gain: Gain, base_raw: dict[str, Any], source: str, 
             build_experiment(apply_overrides(base_raw, {gain.path: value}), source=source, default_name=name)
         except ConfigError as exc:
             message = str(exc).removeprefix(f"{source}: ")
-            raise t.error(f"{gain.name}.{key}", f"{_show(value)} does not apply: {message}") from None
+            raise t.error(f"{gain.name}.{key}", f"{show(value)} does not apply: {message}") from None
 
 
 # ============================================================================ objectives
@@ -441,8 +374,8 @@ def _metric(t: _Table, key: str) -> str:
     if v == "hf_power_fraction":
         raise t.error(key, '"hf_power_fraction" needs the whole torque series, which a tuning run does not keep')
     if not isinstance(v, str) or v not in TUNABLE_METRICS:
-        hint = did_you_mean(v, TUNABLE_METRICS) if isinstance(v, str) else ""
-        raise t.error(key, f"unknown metric {_show(v)}" + (hint or f" (one of: {', '.join(TUNABLE_METRICS)})"))
+        hint = suggest(v, TUNABLE_METRICS) if isinstance(v, str) else ""
+        raise t.error(key, f"unknown metric {show(v)}" + (hint or f" (one of: {', '.join(TUNABLE_METRICS)})"))
     return v
 
 
@@ -451,13 +384,13 @@ def _read_objective(source: str, data: Any, path: str) -> Objective:
     metric = _metric(t, "metric")
     name = t.data.get("name", metric)
     if not isinstance(name, str) or not name.strip():
-        raise t.error("name", f"expected a non-empty string, got {_show(name)}")
+        raise t.error("name", f"expected a non-empty string, got {show(name)}")
     weights = t.joint_vector("weights", (1.0, 1.0, 1.0, 1.0))
     if any(w < 0 for w in weights) or not any(w > 0 for w in weights):
-        raise t.error("weights", f"must be non-negative with at least one positive, got {_show(list(weights))}")
-    return Objective(name=name.strip(), metric=metric, over_samples=t.choice("over_samples", "mean", AGGREGATES),
+        raise t.error("weights", f"must be non-negative with at least one positive, got {show(list(weights))}")
+    return Objective(name=name.strip(), metric=metric, over_samples=t.string("over_samples", "mean", AGGREGATES),
                      weights=weights, normalize=t.boolean("normalize", True),
-                     direction=t.choice("direction", "minimize", DIRECTIONS))
+                     direction=t.string("direction", "minimize", DIRECTIONS))
 
 
 def _read_constraint(source: str, data: Any, path: str) -> Constraint:
@@ -492,13 +425,13 @@ def _read_uncertainty(source: str, data: Any) -> UncertaintySpec | None:
     if data is None:
         return None
     t = _Table(source, data, "uncertainty", _UNCERTAINTY_KEYS)
-    samples = t.integer("samples", 32, low=1)
-    seed = t.integer("seed", 0, low=0, high=_MAX_SEED)
-    holdout_seed = t.integer("holdout_seed", seed + 1, low=0, high=_MAX_SEED)
+    samples = t.bounded("samples", 32, low=1)
+    seed = t.bounded("seed", 0, low=0, high=_MAX_SEED)
+    holdout_seed = t.bounded("holdout_seed", seed + 1, low=0, high=_MAX_SEED)
     if holdout_seed == seed:
         raise t.error("holdout_seed", f"must differ from seed = {seed}: the held-out samples must not be the "
                                       "training samples")
-    params = t.tables("parameters")
+    params = t.table_list("parameters")
     for i, p in enumerate(params):
         if "distribution" not in p:
             raise t.error(f"parameters[{i}].distribution", "missing required key (one of \"uniform\", \"normal\", "
@@ -508,8 +441,8 @@ def _read_uncertainty(source: str, data: Any) -> UncertaintySpec | None:
                                     "[uncertainty] to tune on the nominal case alone)")
     sampler = t.data.get("sampler")
     if sampler is not None and not isinstance(sampler, str):
-        raise t.error("sampler", f"expected a string (a sampler of [sweep]), got {_show(sampler)}")
-    return UncertaintySpec(samples=samples, seed=seed, holdout_samples=t.integer("holdout_samples", samples, low=1),
+        raise t.error("sampler", f"expected a string (a sampler of [sweep]), got {show(sampler)}")
+    return UncertaintySpec(samples=samples, seed=seed, holdout_samples=t.bounded("holdout_samples", samples, low=1),
                            holdout_seed=holdout_seed, parameters=tuple(params), sampler=sampler)
 
 
@@ -572,9 +505,9 @@ def _read_sampler_options(t: _Table, sampler: str, n_params: int) -> dict[str, A
         if kind == "bool":
             out[key] = o.boolean(key, False)
         elif kind in ("count", "positive-int", "population"):
-            out[key] = o.integer(key, 0, low={"count": 0, "positive-int": 1, "population": 2}[kind])
+            out[key] = o.bounded(key, 0, low={"count": 0, "positive-int": 1, "population": 2}[kind])
         else:
-            v = o.number(key)
+            v = o.finite(key)
             if kind == "probability" and not 0.0 <= v <= 1.0:
                 raise o.error(key, f"must be in [0, 1], got {v:g}")
             if kind == "positive" and v <= 0:
@@ -605,7 +538,7 @@ def read_spec(source: str, raw: Mapping[str, Any], nominal: Experiment) -> TuneS
     for g in gains:
         _check_bounds(g_table, g, base_raw, source, nominal.name)
 
-    objectives_data = t.tables("objectives")
+    objectives_data = t.table_list("objectives")
     if not objectives_data:
         raise t.error("objectives", "expected at least one [[tune.objectives]] table (e.g. metric = \"max_abs_e\")")
     objectives = tuple(_read_objective(source, d, f"tune.objectives[{i}]") for i, d in enumerate(objectives_data))
@@ -615,9 +548,9 @@ def read_spec(source: str, raw: Mapping[str, Any], nominal: Experiment) -> TuneS
                 raise t.error(f"objectives[{i}].name", f"{o.name!r} is already the name of tune.objectives[{j}]; "
                                                        "give each objective its own name")
     constraints = tuple(_read_constraint(source, d, f"tune.constraints[{i}]")
-                        for i, d in enumerate(t.tables("constraints")))
+                        for i, d in enumerate(t.table_list("constraints")))
 
-    sampler = t.choice("sampler", "tpe", SAMPLERS)
+    sampler = t.string("sampler", "tpe", SAMPLERS)
     if sampler == "cmaes" and len(objectives) > 1:
         raise t.error("sampler", f'CMA-ES optimises one objective and this study has {len(objectives)} '
                                  '(tune.objectives); use "tpe" or "nsga2"')
@@ -625,11 +558,11 @@ def read_spec(source: str, raw: Mapping[str, Any], nominal: Experiment) -> TuneS
     options = _read_sampler_options(t, sampler, n_params)
     threads = t.data.get("threads")
     if threads is not None:
-        threads = t.integer("threads", 1, low=1)
+        threads = t.bounded("threads", 1, low=1)
     return TuneSpec(
         gains=gains, objectives=objectives, constraints=constraints, sampler=sampler, sampler_options=options,
-        trials=t.integer("trials", DEFAULT_TRIALS, low=1), seed=t.integer("seed", 0, low=0, high=_MAX_SEED),
-        validate_pareto=t.integer("validate_pareto", DEFAULT_VALIDATE_PARETO, low=0), threads=threads,
+        trials=t.bounded("trials", DEFAULT_TRIALS, low=1), seed=t.bounded("seed", 0, low=0, high=_MAX_SEED),
+        validate_pareto=t.bounded("validate_pareto", DEFAULT_VALIDATE_PARETO, low=0), threads=threads,
         enqueue_baseline=t.boolean("enqueue_baseline", True),
         uncertainty=_read_uncertainty(source, raw.get("uncertainty")),
     )
