@@ -204,3 +204,23 @@ def test_case_labels_come_from_the_objects():
     assert "m4 3 vs 5 kg (-40%)" in unc.label() and "m2 9.6 vs 12 kg (-20%)" in unc.label()
     assert "disturbance sine 2 Hz, amplitude (5, 3, 5, 0.5) N m / N" in unc.label()
     assert Case.from_dict(unc.to_dict()) == unc
+
+
+def test_units_of_squared_compound_quantities():
+    """Units derived by hand from each definition (docs/metrics.md): control energy = int u^2 dt,
+    u in N m on a revolute joint -> (N m)^2 s (not "N m^2 s", which squares only the metre), u in N
+    on the quill -> N^2 s; ise = int e^2 dt -> rad^2 s / m^2 s; tv_per_s = TV / duration -> N m/s."""
+    from scara_control.metrics.compute import METRIC_INFO, metric_unit, unit_power
+
+    assert [metric_unit("control_energy", j) for j in range(4)] == ["(N m)^2 s", "(N m)^2 s", "N^2 s", "(N m)^2 s"]
+    assert [metric_unit("ise", j) for j in (0, 2)] == ["rad^2 s", "m^2 s"]
+    assert [metric_unit("tv_per_s", j) for j in (0, 2)] == ["N m/s", "N/s"]
+    assert [metric_unit("max_abs_ed", j) for j in (0, 2)] == ["rad/s", "m/s"]
+    assert unit_power("rad/s", 2) == "(rad/s)^2" and unit_power("kg", 1) == "kg"
+    # no template squares a bare placeholder: every power of a joint unit goes through unit_power
+    assert not any("}^" in tpl for tpl, _ in METRIC_INFO.values())
+    # the CSV carries the same unit
+    t = np.linspace(0.0, 1.0, 11)
+    m = compute_metrics(synthetic(t, u=np.ones((11, 4))))
+    rows = [r for r in metrics_table({"x": m}) if r["metric"] == "control_energy"]
+    assert [r["unit"] for r in rows] == ["(N m)^2 s", "(N m)^2 s", "N^2 s", "(N m)^2 s"]

@@ -76,7 +76,8 @@ def _check(page, path, shot):
 def test_reproduce_report_in_a_browser(page, reproduce_report, tmp_path):
     _check(page, reproduce_report, tmp_path / "reproduce.png")
     first = page.text_content(".abstract")
-    assert first.startswith("Of the thesis's 10 claims checked on 4 cases")
+    assert first.startswith("Of the thesis's 10 claims, checked on 4 cases")
+    assert "smc_chatters" not in first and "position_order" not in first  # titles, not keys
     # click to enlarge: the figure becomes a fixed overlay (CSS :target), the close link ends it
     page.click("#fig-1 a.zoom")
     assert page.evaluate("getComputedStyle(document.getElementById('fig-1')).position") == "fixed"

@@ -170,3 +170,80 @@ def test_animate_a_saved_run(report_dir, tmp_path):
     out = tmp_path / "fsmc.gif"
     assert main(["animate", str(run), "--out", str(out), "--fps", "10"]) == 0
     assert out.stat().st_size > 10_000
+
+
+# ---------------------------------------------------------------------------- the computed abstract
+def _abstract_inputs(fsmc_b_e=(4.2e-4, 3.9e-4, 1.4e-2, 4.2e-4), fsmc_hf=1e-4, u_share=0.3):
+    """Hand-made runs of four cases (their Case objects decide nominal or not) and their verdicts."""
+    from scara_control.analysis.claims import CaseEvidence, Evidence, evaluate_claims
+    from scara_control.experiments.reproduce.runs import Run
+    from scara_control.metrics import Metrics
+    from scara_control.metrics.cases import Case
+
+    def m(**v):
+        base = {n: np.full(4, 1.0) for n in METRIC_NAMES}
+        base.update({k: np.broadcast_to(np.asarray(x, float), (4,)).copy() for k, x in v.items()})
+        return Metrics(base, {"dt": 1e-4, "control_dt": 1e-4})
+
+    cases = {"a": Case("thesis", "thesis", False), "b": Case("rigid-body", "thesis", False),
+             "c": Case("rigid-body", "rigid-body", False),
+             "u": Case("rigid-body", "rigid-body", False, model_error=(("m4", 3.0, 5.0),),
+                       perturbations=("disturbance sine 2 Hz",))}
+    fsmc_e = {"a": (2.3e-7, 1.5e-7, 4.9e-3, 2.3e-7), "b": fsmc_b_e, "c": (1.5e-7, 1.6e-7, 3.5e-3, 2.3e-7),
+              "u": (3e-4, 3e-4, 3e-3, 3e-4)}
+    main, ev = {}, {}
+    for key, case in cases.items():
+        per_start = {}
+        for start in STARTS:
+            smc_e = (1e-5, 1e-5, 1e-5, 1e-5)
+            runs = {"SMC": m(max_abs_e=smc_e, max_abs_e_ss=smc_e, hf_power_fraction=0.9, peak_abs_u=400.0),
+                    "SMC-exp": m(max_abs_e=2e-3, max_abs_e_ss=2e-3, hf_power_fraction=1e-4, peak_abs_u=50.0),
+                    "FSMC": m(max_abs_e=fsmc_e[key], max_abs_e_ss=fsmc_e[key], hf_power_fraction=fsmc_hf,
+                              peak_abs_u=50.0)}
+            per_start[start] = runs
+            nominal = key in ("a", "c")
+            for name, met in runs.items():
+                share = np.array([0.0, 0.0, 0.14, 0.0]) if nominal else np.full(4, u_share)
+                k = np.array([118.7, 118.7, 38.0, 64.3])
+                act = {"k_min": k if name != "FSMC" or nominal else 0.5 * k, "k_max": k,
+                       "switching_share": share, "proportional_share": share}
+                main[(key, start, name)] = Run((key, start), name, case, None, met, act)
+        ev[key] = CaseEvidence(case.label(), per_start)
+    verdicts = evaluate_claims(Evidence(ev))
+    return verdicts, main, list(cases), {k: c.short() for k, c in cases.items()}
+
+
+def test_the_abstract_is_computed_from_verdicts_and_metrics():
+    from scara_control.analysis.claims import CLAIMS
+    from scara_control.experiments.reproduce.abstract import abstract
+
+    (s1, s2, s3), detail = abstract(*_abstract_inputs())
+    assert s1.startswith("Of the thesis's 10 claims, checked on 4 cases")
+    assert "the exponential reaching law removes chattering" in s1 and "chattering_removed" not in s1
+    assert not any(c.key in s1 for c in CLAIMS)  # titles, never keys
+    # FSMC's max |e| per joint group against 1e-5 rad / 1e-4 m: case (b) revolute 4.2e-4 rad is
+    # log10(4.2e-4 / 1e-5) = 1.62 decades worse; quill 1.4e-2 m is log10(140) = 2.15 decades worse
+    assert "on the real robot (b) 4.2e-4 rad on the revolute joints (1.6 decades worse)" in s2
+    assert "1.4e-2 m on the quill (2.1 decades worse)" in s2
+    assert "(a) 2.3e-7 rad on the revolute joints (1.6 decades better)" in s2  # log10(2.3e-7 / 1e-5) = -1.64
+    # nominal cases found from the objects: (a) and (c); the others are under uncertainty
+    assert "In the nominal cases (a) and (c)" in s3 and "under model error or disturbance (b) and (u)" in s3
+    assert "the switching term gives up to 30 % of |u|" in s3 and "k_fuz varies by up to 50 %" in s3
+    assert "sign-SMC tracks better than FSMC (16 of 16 max |e| checks)" in s3
+    assert "Per case" in detail
+
+    # a metric moved: case (b)'s FSMC within half a decade of the claim -> "as claimed"
+    _, s2b, _ = abstract(*_abstract_inputs(fsmc_b_e=(2e-5, 2e-5, 2e-4, 2e-5)))[0]
+    assert "on the real robot (b) 2.0e-5 rad on the revolute joints (as claimed)" in s2b
+    # a verdict moved: FSMC's torque chatters -> "removes chattering" no longer holds in every case
+    s1c = abstract(*_abstract_inputs(fsmc_hf=0.9))[0][0]
+
+    def everywhere(sentence):
+        return re.search(r"\d+ holds? in every case \(([^)]*)\)", sentence).group(1).split("; ")
+
+    assert "the exponential reaching law removes chattering" in everywhere(s1)
+    assert "the exponential reaching law removes chattering" not in everywhere(s1c)
+    assert "the exponential reaching law removes chattering" in s1c  # now in another group
+    # the robust terms' activity moved
+    s3d = abstract(*_abstract_inputs(u_share=0.05))[0][2]
+    assert "the switching term gives up to 5 % of |u|" in s3d

@@ -49,6 +49,7 @@ __all__ = [
     "Claim", "Verdict", "Outcome", "CaseEvidence", "Evidence", "CLAIMS", "evaluate_claims", "combine",
     "order_outcome", "compare_outcome", "loglog_slope", "HOLDS", "HOLDS_IN_PART", "FAILS", "CONTRADICTED",
     "NOT_TESTABLE", "VERDICTS", "YES", "NO", "BETTER", "OPPOSITE", "TIE", "TIE_REL", "ON_REF", "OFFSET",
+    "FSMC_ORDERS", "SMC_ORDERS", "REVOLUTE", "ERROR_WINDOWS", "HALF_DECADE",
 ]
 
 HOLDS, HOLDS_IN_PART, FAILS, CONTRADICTED, NOT_TESTABLE = (
@@ -141,7 +142,13 @@ class Verdict:
 
 @dataclass(frozen=True)
 class Claim:
+    """One claim of the thesis: ``key`` (an identifier: claims.json, tests), ``title`` (a short
+    human name for the abstract and tables), ``text`` (the claim in the thesis's words), ``source``
+    (where the thesis says it), ``rule`` (the rule in brief), the window it is checked on and why,
+    and ``check`` (evidence -> verdict)."""
+
     key: str
+    title: str
     text: str
     source: str
     rule: str
@@ -441,39 +448,53 @@ def _finite_time(ev: Evidence) -> Verdict:
         "near s = 0.")
 
 
+FSMC_ORDERS = {0: -5, 1: -5, 2: -4, 3: -5}
+"""The thesis's claimed order of FSMC's max |e|, log10, per joint index (1e-5 rad, 1e-4 m on d3)."""
+SMC_ORDERS = {1: -3, 2: -3, 3: -3}
+"""The thesis's 'order of 1e-3' of SMC's error on joints 2, 3, 4."""
+
 _WHOLE_BOTH = "whole run, both starts"
 _WHOLE_WHY = "effort and chattering concern the whole torque history, reaching phase included"
 CLAIMS: tuple[Claim, ...] = (
-    Claim("smc_chatters", "SMC is showing higher magnitude of chattering.", "ch. 5, Figs. 5.1-5.2",
+    Claim("smc_chatters", "sign-SMC chatters",
+          "SMC is showing higher magnitude of chattering.", "ch. 5, Figs. 5.1-5.2",
           "HF fraction > 0.5 at every period; TV ~ 1/control_dt", _WHOLE_BOTH + "; every sampled control period",
           _WHOLE_WHY + "; every period, because chattering depends on it", _smc_chatters),
-    Claim("chattering_removed", "The exponential reaching law (SMC-exp, FSMC) completely removes chattering from "
-          "the input torque.", "Abstract; ch. 5 (Figs. 5.20-5.21, 5.38-5.39); ch. 6",
+    Claim("chattering_removed", "the exponential reaching law removes chattering",
+          "The exponential reaching law (SMC-exp, FSMC) completely removes chattering from the input torque.",
+          "Abstract; ch. 5 (Figs. 5.20-5.21, 5.38-5.39); ch. 6",
           "HF fraction <= 0.01 at every period; TV independent of the period", _WHOLE_BOTH +
           "; every sampled control period", _WHOLE_WHY + "; every period, because chattering depends on it",
           _chattering_removed),
-    Claim("less_effort", "The proposed controller minimizes the magnitude of the control effort (requires less "
-          "torque than SMC).", "Abstract; ch. 5 'Comparison of the control effort'; ch. 6",
+    Claim("less_effort", "FSMC needs less torque than SMC",
+          "The proposed controller minimizes the magnitude of the control effort (requires less torque than SMC).",
+          "Abstract; ch. 5 'Comparison of the control effort'; ch. 6",
           "FSMC peak |u| and energy < SMC by > 1 %", _WHOLE_BOTH, _WHOLE_WHY, _less_effort),
-    Claim("position_order", "Tracking error of order 1e-5 rad for joints 1, 2, 4 and 1e-4 m for joint 3 (FSMC).",
+    Claim("position_order", "FSMC's errors are of order 1e-5 rad and 1e-4 m",
+          "Tracking error of order 1e-5 rad for joints 1, 2, 4 and 1e-4 m for joint 3 (FSMC).",
           "Abstract; ch. 5 (Figs. 5.42-5.48)", "within half a decade of 1e-5 rad / 1e-4 m", ERROR_WINDOW, ERROR_WHY,
-          _order_claim("FSMC", {0: -5, 1: -5, 2: -4, 3: -5})),
-    Claim("smc_order", "SMC's tracking error is of order 1e-3 (joints 2, 3, 4; 'reduced from order of 1e-3' by "
-          "FSMC).", "ch. 5 (Figs. 5.44, 5.46, 5.48 text)", "within half a decade of 1e-3", ERROR_WINDOW, ERROR_WHY,
-          _order_claim("SMC", {1: -3, 2: -3, 3: -3})),
-    Claim("velocity_band", "Velocity errors within [-0.04, 0.04] rad/s (joints 1, 2, 4) and [-0.015, 0.015] m/s "
-          "(joint 3) with FSMC.", "ch. 5 (Figs. 5.49-5.56)", "max |ed| within the band", ERROR_WINDOW, ERROR_WHY,
-          _velocity_band),
-    Claim("fsmc_best", "FSMC's tracking errors are remarkably reduced compared with SMC and SMC-exp.",
+          _order_claim("FSMC", FSMC_ORDERS)),
+    Claim("smc_order", "SMC's errors are of order 1e-3",
+          "SMC's tracking error is of order 1e-3 (joints 2, 3, 4; 'reduced from order of 1e-3' by FSMC).",
+          "ch. 5 (Figs. 5.44, 5.46, 5.48 text)", "within half a decade of 1e-3", ERROR_WINDOW, ERROR_WHY,
+          _order_claim("SMC", SMC_ORDERS)),
+    Claim("velocity_band", "FSMC's velocity errors stay within 0.04 rad/s and 0.015 m/s",
+          "Velocity errors within [-0.04, 0.04] rad/s (joints 1, 2, 4) and [-0.015, 0.015] m/s (joint 3) with FSMC.",
+          "ch. 5 (Figs. 5.49-5.56)", "max |ed| within the band", ERROR_WINDOW, ERROR_WHY, _velocity_band),
+    Claim("fsmc_best", "FSMC tracks more accurately than SMC and SMC-exp",
+          "FSMC's tracking errors are remarkably reduced compared with SMC and SMC-exp.",
           "ch. 5 'Tracking error comparison'; ch. 6", "FSMC max |e| < SMC, SMC-exp by > 1 %", ERROR_WINDOW, ERROR_WHY,
           _fsmc_best),
-    Claim("exp_worse", "Adding the exponential function to the reaching law increases the tracking error "
-          "(SMC-exp vs SMC).", "ch. 4.1; ch. 5", "SMC-exp max |e| > SMC by > 1 %", ERROR_WINDOW, ERROR_WHY, _exp_worse),
-    Claim("lyapunov", "V dot < 0 for s != 0: the reaching condition holds (Theorem 1, eqs. 4.14-4.17).",
+    Claim("exp_worse", "the exponential term increases the error",
+          "Adding the exponential function to the reaching law increases the tracking error (SMC-exp vs SMC).",
+          "ch. 4.1; ch. 5", "SMC-exp max |e| > SMC by > 1 %", ERROR_WINDOW, ERROR_WHY, _exp_worse),
+    Claim("lyapunov", "the reaching condition V dot < 0 holds",
+          "V dot < 0 for s != 0: the reaching condition holds (Theorem 1, eqs. 4.14-4.17).",
           "ch. 4.1 'Stability analysis'", "no V increase outside the band",
           "reaching phase (|s| outside the band), offset start", "the on-reference start has no reaching phase",
           _lyapunov),
-    Claim("finite_time", "The system trajectory reaches the switching surface in finite time (Theorem 1).",
+    Claim("finite_time", "the sliding surface is reached in finite time",
+          "The system trajectory reaches the switching surface in finite time (Theorem 1).",
           "ch. 4.1 'Stability analysis'", "|s| must not decay merely exponentially",
           "FSMC's reaching law alone, integrated exactly from |s| = 1.5",
           "the theorem's setting is the nominal closed loop in continuous time; a sampled run cannot resolve |s| "

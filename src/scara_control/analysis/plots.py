@@ -23,6 +23,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, NullLocator
 
+from scara_control.metrics.compute import FORCE_UNITS
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
 __all__ = ["plot_result", "compare", "envelope", "fixed_layout", "PLOT_KINDS", "FIGSIZE", "MAX_POINTS",
@@ -48,7 +49,6 @@ def case_title(result: Any) -> str:
 
 
 PLOT_KINDS = ("overview", "torque", "sliding", "position", "position_error", "velocity", "velocity_error", "gain")
-FORCE_UNITS = ("N m", "N m", "N", "N m")
 _FORCE = FORCE_UNITS
 
 

@@ -15,7 +15,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Report", "FigureRef", "svg_for_inline"]
+__all__ = ["Report", "FigureRef", "Markup", "svg_for_inline", "fmt_number", "fmt_percent", "fmt_quantity"]
 
 _CSS = """
 body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 1.5em auto; max-width: 1280px;
@@ -23,7 +23,15 @@ body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; mar
 h1 { border-bottom: 2px solid #444; padding-bottom: .2em; margin-bottom: .3em; }
 h2 { border-bottom: 1px solid #bbb; margin-top: 2em; }
 h3 { margin-top: 1.5em; }
-table { border-collapse: collapse; margin: .6em 0 1.2em; font-size: 0.85em; }
+.tablewrap { max-width: 100%; overflow-x: auto; margin: .6em 0 1.2em; }
+table { border-collapse: collapse; font-size: 0.85em; }
+table.compact { font-size: 0.8em; } table.compact td, table.compact th { padding: 2px 5px; }
+th.group { text-align: center; background: #e6e6e6; border-left: 2px solid #999; }
+td.gs, th.gs { border-left: 2px solid #999; }
+td.tie { background: #efefef; color: #777; } td.unit { white-space: nowrap; color: #555; }
+.abstract p { margin: .4em 0; } .abstract p.detail { font-size: .9em; color: #444; }
+h4 { margin: 1.3em 0 .3em; } ul.breakdown { margin: .2em 0; padding-left: 1.4em; }
+details { margin: .3em 0 .8em; } details summary { cursor: pointer; color: #2a4f8a; }
 caption { caption-side: top; text-align: left; font-size: 0.95em; color: #444; padding-bottom: .3em; }
 th, td { border: 1px solid #ccc; padding: 3px 7px; text-align: left; vertical-align: top; }
 th { background: #f0f0f0; }
@@ -37,12 +45,13 @@ td.num { text-align: right; font-family: Menlo, Consolas, monospace; white-space
 .abstract { background: #f4f7fb; border-left: 4px solid #4a74b5; padding: .6em 1.1em; font-size: 1.02em; }
 .note { background: #f7f7f7; border-left: 4px solid #999; padding: .5em 1em; }
 nav.toc { background: #fafafa; border: 1px solid #ddd; padding: .4em 1.2em; margin: 1em 0; font-size: 0.92em; }
-nav.toc ol { margin: .2em 0; padding-left: 1.4em; } nav.toc li { margin: .1em 0; }
+nav.toc ol { margin: .2em 0; padding-left: 1.4em; } nav.toc li { margin: .1em 0; break-inside: avoid; }
+nav.toc > ol { columns: 2; column-gap: 3em; }
 .grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(600px, 1fr)); gap: 14px; margin: .8em 0; }
 figure { margin: 0; background: #fff; }
 figure.wide { grid-column: 1 / -1; justify-self: center; width: 100%; }
 figure a.zoom { display: block; cursor: zoom-in; }
-figure img, figure svg { width: 100%; height: auto; border: 1px solid #ddd; display: block; }
+figure img, figure svg { width: 100%; height: auto; border: 1px solid #ddd; display: block; box-sizing: border-box; }
 figcaption { font-size: 0.85em; color: #444; margin-top: .25em; }
 figure a.close { display: none; }
 figure:target { position: fixed; inset: 1.5vh 1.5vw; max-width: none !important; width: auto; box-sizing: border-box;
@@ -53,6 +62,53 @@ figure:target a.close { display: inline-block; position: sticky; top: 0; float: 
                         padding: .15em .7em; border-radius: 3px; text-decoration: none; z-index: 2; }
 code { background: #f3f3f3; padding: 0 3px; }
 """
+
+
+class Markup(str):
+    """A table cell that is already HTML (not escaped again), e.g. ``Markup("<b>x</b><br>y")``."""
+
+
+def fmt_number(x: float, digits: int = 3, *, sci: bool = False) -> str:
+    """``x`` with ``digits`` significant digits ("432", "0.0049", "1.5e-7", "3.9e5"; with ``sci``,
+    always a power of ten: "4.9e-3"); "n/a" when not finite."""
+    x = float(x)
+    if x != x:
+        return "n/a"
+    if x in (float("inf"), float("-inf")):
+        return "inf" if x > 0 else "-inf"
+    if 10 ** digits <= abs(x) < 1e4 and not sci:  # 1700, not 1.7e+03
+        return f"{x:.0f}"
+    if 0 < abs(x) < 1e-2:  # 4.86e-3, not 0.00486: small values read alike in a column
+        sci = True
+    text = f"{x:.{digits - 1}e}" if sci and x != 0 else f"{x:.{digits}g}"
+    if "e" in text and not sci and 1 <= abs(float(text)) < 1e4:  # 99.96 to 2 digits: "100", not "1e+02"
+        return f"{float(text):.0f}"
+    if "e" in text:  # 2.3e-7 and 3.9e5, not 2.3e-07 and 3.9e+05
+        mant, exp = text.split("e")
+        text = f"{mant}e{int(exp)}"
+    return text
+
+
+def fmt_percent(fraction: float, digits: int = 3) -> str:
+    """A fraction as a percentage: 1.0 -> "100 %", 0.0002 -> "0.02 %", 2.2e-14 -> "2.2e-12 %"
+    (never "1e+02 %"); "n/a" when not finite."""
+    v = 100.0 * float(fraction)
+    if v != v or v in (float("inf"), float("-inf")):
+        return "n/a"
+    if v == 0.0:
+        return "0 %"
+    if abs(v) < 0.01:
+        return f"{v:.2g} %"
+    return f"{fmt_number(v, digits)} %"
+
+
+def fmt_quantity(x: float, unit: str, digits: int = 3) -> str:
+    """``x`` and its unit ("0.0049 m"); a missing value is "n/a" with no unit; a dimensionless
+    unit ("-" or "") is not printed."""
+    text = fmt_number(x, digits)
+    if text == "n/a" or unit in ("-", ""):
+        return text
+    return f"{text} {unit}"
 
 
 @dataclass(frozen=True)
@@ -122,23 +178,54 @@ class Report:
         self.blocks.append(markup)
 
     def table(self, header: list[str], rows: list[list[object]], *, classes: list[list[str]] | None = None,
-              caption: str | None = None, digits: int = 3) -> None:
-        """A table; float cells are right-aligned with ``digits`` significant digits (NaN: "n/a")."""
-        out = ["<table>" + (f"<caption>{html.escape(caption)}</caption>" if caption else "") + "<tr>" +
-               "".join(f"<th>{html.escape(str(h))}</th>" for h in header) + "</tr>"]
+              caption: str | None = None, digits: int = 3, groups: list[tuple[str, int]] | None = None,
+              compact: bool = False) -> None:
+        """A table; float cells are right-aligned with ``digits`` significant digits (NaN: "n/a").
+
+        ``groups``: a header row above ``header``, each ``(text, columns spanned)`` (e.g. a unit or
+        a controller over its four joints). ``compact``: smaller type and padding, for wide number
+        tables. Every table sits in a container that scrolls sideways if it is still wider than the
+        page, so nothing is clipped.
+        """
+        out = [f'<div class="tablewrap"><table{" class=compact" if compact else ""}>' +
+               (f"<caption>{html.escape(caption)}</caption>" if caption else "")]
+        if groups:
+            if sum(n for _, n in groups) != len(header):
+                raise ValueError(f"header groups span {sum(n for _, n in groups)} columns, the header has "
+                                 f"{len(header)}")
+            out.append("<tr>" + "".join(f'<th colspan="{n}" class="group">{html.escape(t)}</th>' if n > 1 else
+                                        f'<th class="group">{html.escape(t)}</th>' for t, n in groups) + "</tr>")
+        starts: set[int] = set()
+        if groups:
+            col = 0
+            for _, n in groups:
+                if col:
+                    starts.add(col)
+                col += n
+        out.append("<tr>" + "".join(f'<th class="gs">{html.escape(str(h))}</th>' if j in starts else
+                                    f"<th>{html.escape(str(h))}</th>" for j, h in enumerate(header)) + "</tr>")
         for i, row in enumerate(rows):
             cells = []
             for j, cell in enumerate(row):
                 cls = classes[i][j] if classes else ""
+                if j in starts:
+                    cls = (cls + " gs").strip()
                 if isinstance(cell, float):
                     cls = (cls + " num").strip()
-                    text = "n/a" if cell != cell else f"{cell:.{digits}g}"
+                    text = fmt_number(cell, digits)
+                elif isinstance(cell, Markup):
+                    text = str(cell)
                 else:
                     text = html.escape(str(cell))
                 cells.append(f'<td class="{cls}">{text}</td>' if cls else f"<td>{text}</td>")
             out.append("<tr>" + "".join(cells) + "</tr>")
-        out.append("</table>")
+        out.append("</table></div>")
         self.blocks.append("\n".join(out))
+
+    def details(self, summary: str, body: str, *, raw: bool = False) -> None:
+        """A collapsed block (HTML ``<details>``, no script): ``summary`` shown, ``body`` on click."""
+        self.blocks.append(f"<details><summary>{html.escape(summary)}</summary>"
+                           f"{body if raw else '<p>' + html.escape(body) + '</p>'}</details>")
 
     def figures(self, figs: list[FigureRef]) -> list[int]:
         """Add numbered figures (a grid; wide ones span it); returns their numbers."""

@@ -28,8 +28,11 @@ __all__ = [
     "METRIC_NAMES",
     "compute_metrics",
     "metric_unit",
+    "unit_power",
+    "FORCE_UNITS",
     "hf_power_fraction",
     "METRIC_INFO",
+    "METRIC_LABELS",
     "metrics_table",
     "table_to_markdown",
     "table_to_csv",
@@ -40,20 +43,23 @@ __all__ = [
 DEFAULT_BAND = MK.DEFAULT_BAND
 DEFAULT_HF_CUTOFF = MK.DEFAULT_HF_CUTOFF
 hf_power_fraction = MK.hf_power_fraction
+FORCE_UNITS = ("N m", "N m", "N", "N m")
+"""The unit of the generalised force of each joint: torque on the revolute joints, force on the quill."""
 
-# name -> (unit template, description); {u} is the joint's unit (rad or m), {f} its force unit
+# name -> (unit template, description); {u} is the joint's unit (rad or m), {f} its force unit (N m or N);
+# {u2}, {f2} their squares, a compound unit in parentheses: "(N m)^2", "N^2" (see metric_unit)
 METRIC_INFO: dict[str, tuple[str, str]] = {
     "rmse": ("{u}", "root-mean-square position error"),
     "max_abs_e": ("{u}", "max |e| over the run"),
     "t_max_abs_e": ("s", "time of the max |e| over the run"),
     "max_abs_e_ss": ("{u}", "max |e| for t >= t_ss"),
     "iae": ("{u} s", "integral of |e|"),
-    "ise": ("{u}^2 s", "integral of e^2"),
+    "ise": ("{u2} s", "integral of e^2"),
     "itae": ("{u} s^2", "integral of t |e|"),
     "rmse_ed": ("{u}/s", "root-mean-square velocity error"),
     "max_abs_ed": ("{u}/s", "max |ed| over the run"),
     "max_abs_ed_ss": ("{u}/s", "max |ed| for t >= t_ss"),
-    "control_energy": ("{f}^2 s", "integral of u^2 (zero-order hold)"),
+    "control_energy": ("{f2} s", "integral of u^2 (zero-order hold)"),
     "rms_u": ("{f}", "RMS torque"),
     "peak_abs_u": ("{f}", "peak |u|"),
     "tv": ("{f}", "total variation sum |u_k - u_(k-1)|"),
@@ -64,9 +70,19 @@ METRIC_INFO: dict[str, tuple[str, str]] = {
     "lyapunov_fraction": ("-", "fraction of out-of-band samples with V_k <= V_(k-1)"),
     "hf_power_fraction": ("-", "fraction of u's power above the cut-off frequency (Welch)"),
 }
+METRIC_LABELS: dict[str, str] = {
+    "rmse": "RMS e", "max_abs_e": "max |e|", "t_max_abs_e": "time of max |e|", "max_abs_e_ss": "max |e|, steady",
+    "iae": "IAE", "ise": "ISE", "itae": "ITAE", "rmse_ed": "RMS ed", "max_abs_ed": "max |ed|",
+    "max_abs_ed_ss": "max |ed|, steady", "control_energy": "control energy", "rms_u": "RMS u",
+    "peak_abs_u": "peak |u|", "tv": "TV of u", "tv_per_s": "TV of u per second",
+    "s_switches_per_s": "sign changes of s per second", "max_abs_s_ss": "max |s|, steady",
+    "reaching_time": "reaching time", "lyapunov_fraction": "Lyapunov fraction",
+    "hf_power_fraction": "HF power fraction",
+}
+"""A short name of each metric for table rows and axis labels ("steady": over t >= t_ss)."""
 METRIC_NAMES = MK.METRIC_NAMES
-if set(METRIC_INFO) != set(METRIC_NAMES):  # pragma: no cover - a development error
-    raise RuntimeError("METRIC_INFO and METRIC_NAMES disagree")
+if set(METRIC_INFO) != set(METRIC_NAMES) or set(METRIC_LABELS) != set(METRIC_NAMES):  # pragma: no cover
+    raise RuntimeError("METRIC_INFO, METRIC_LABELS and METRIC_NAMES disagree")
 
 
 class SteadyWindowWarning(UserWarning):
@@ -122,11 +138,20 @@ def check_steady_window(t_ss: float, t_last: float) -> None:
                       "metrics are NaN", SteadyWindowWarning, stacklevel=3)
 
 
+def unit_power(unit: str, p: int) -> str:
+    """``unit`` raised to ``p``: "N^2" for a simple unit, "(N m)^2" for a product or quotient
+    (where "N m^2" would square only the metre)."""
+    if p == 1:
+        return unit
+    return f"({unit})^{p}" if (" " in unit or "/" in unit) else f"{unit}^{p}"
+
+
 def metric_unit(name: str, joint: int) -> str:
-    """Unit string of ``name`` for joint index ``joint`` (0..3)."""
+    """Unit string of ``name`` for joint index ``joint`` (0..3), e.g. "(N m)^2 s" for the control
+    energy of a revolute joint and "N^2 s" for the quill's."""
     u = JOINT_UNITS[joint]
-    f = "N" if joint == 2 else "N m"
-    return METRIC_INFO[name][0].format(u=u, f=f)
+    f = FORCE_UNITS[joint]
+    return METRIC_INFO[name][0].format(u=u, f=f, u2=unit_power(u, 2), f2=unit_power(f, 2))
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ import numpy as np
 from scara_control.analysis.claims import (
     BETTER,
     CONTRADICTED,
+    ERROR_WINDOWS,
     FAILS,
     HOLDS,
     HOLDS_IN_PART,
@@ -29,9 +30,11 @@ from scara_control.analysis.claims import (
     compare_outcome,
     loglog_slope,
 )
-from scara_control.analysis.report import FigureRef, Report
+from scara_control.analysis.report import FigureRef, Markup, Report, fmt_number, fmt_percent, fmt_quantity
+from scara_control.experiments.reproduce.abstract import abstract_html
 from scara_control.experiments.reproduce.cases import FSMC_VARIANTS, SINUSOID_REFERENCE, T_SS
 from scara_control.metrics import metric_unit, metrics_table, table_to_csv, table_to_markdown
+from scara_control.metrics.compute import METRIC_LABELS
 from scara_control.model.params import JOINT_NAMES
 
 __all__ = ["write_tables", "claims_json", "build_report", "KEY_METRICS", "VERDICT_CLASS"]
@@ -44,8 +47,11 @@ _PAIR_METRICS = ("max_abs_e", "rmse", "peak_abs_u", "control_energy")
 _SENS_METRICS = ("max_abs_e", "max_abs_ed", "tv", "tv_per_s", "hf_power_fraction", "peak_abs_u")
 
 
-def _g(x: float, digits: int = 3) -> str:
-    return "n/a" if not np.isfinite(x) else f"{x:.{digits}g}"
+_CONTROLLERS = ("SMC", "SMC-exp", "FSMC")
+
+
+def _start_words(start: str) -> str:
+    return "on-ref." if start == ON_REF else "offset"
 
 
 # ============================================================================ files
@@ -92,7 +98,8 @@ def claims_json(verdicts, labels: dict[str, str], alt_verdicts: dict) -> dict[st
     return {
         "cases": labels,
         "verdict_words": list(VERDICTS),
-        "claims": [{"key": c.key, "claim": c.text, "source": c.source, "rule": c.rule, "window": c.window, "why": c.why,
+        "claims": [{"key": c.key, "title": c.title, "claim": c.text, "source": c.source, "rule": c.rule,
+                    "window": c.window, "why": c.why,
                     "verdict": v.status, "per_case": v.per_case(), "measured": v.measured,
                     "explanation": v.explanation, "outcomes": [o.to_dict() for o in v.outcomes],
                     "alternatives": {name: dict((cc.key, vv.status) for cc, vv in alt)[c.key]
@@ -101,107 +108,144 @@ def claims_json(verdicts, labels: dict[str, str], alt_verdicts: dict) -> dict[st
     }
 
 
-# ============================================================================ abstract
-def _abstract(verdicts, labels: dict[str, str], short: dict[str, str], main: dict, claim_keys: list[str]) -> str:
-    """Three sentences computed from the verdicts and the robust-term activity."""
-    by: dict[str, list[str]] = {w: [] for w in VERDICTS}
-    for c, v in verdicts:
-        by[v.status].append(c.key)
-    s1 = (f"Of the thesis's {len(verdicts)} claims checked on {len(claim_keys)} cases, " + ", ".join(
-        f"{len(by[w])} {w}" + (f" ({', '.join(by[w])})" if by[w] else "") for w in VERDICTS if by[w]) + ".")
-    parts = []
-    for key in claim_keys:
-        counts = dict.fromkeys(VERDICTS, 0)
-        for _, v in verdicts:
-            st = v.per_case().get(key)
-            if st:
-                counts[st] += 1
-        parts.append(f"({key}) {short[key]}: " + ", ".join(f"{k} {w}" for w, k in counts.items() if k))
-    s2 = "Per case: " + "; ".join(parts) + "."
-    rev, quill = [0, 1, 3], [2]
-    sw: dict[str, list[str]] = {"rev": [], "quill": []}
-    span: dict[str, list[str]] = {"rev": [], "quill": []}
-    for key in claim_keys:
-        acts = [main[(key, ON_REF, n)].activity for n in ("SMC-exp", "FSMC") if (key, ON_REF, n) in main]
-        acts = [a for a in acts if a is not None]
-        f = main.get((key, ON_REF, "FSMC"))
-        for group, joints in (("rev", rev), ("quill", quill)):
-            if acts:
-                share = max(float(np.max(a["switching_share"][joints])) for a in acts)
-                sw[group].append(f"{100 * share:.2g} % ({key})")
-            if f is not None and f.activity is not None:
-                a = f.activity
-                var = (a["k_max"] - a["k_min"]) / np.maximum(a["k_max"], 1e-300)
-                span[group].append(f"{100 * float(np.max(var[joints])):.2g} % ({key})")
-    better = sum(o.result == BETTER for _, v in verdicts for o in v.outcomes)
-    s3 = ("From the on-reference start, the exponential switching term of SMC-exp and FSMC gives at most " +
-          ", ".join(sw["rev"]) + " of |u| on the revolute joints and " + ", ".join(sw["quill"]) +
-          " on the quill, and FSMC's fuzzy gain varies over the run by at most " + ", ".join(span["rev"]) +
-          " of its peak on the revolute joints and " + ", ".join(span["quill"]) + " on the quill")
-    s3 += (f"; {better} checks come out better than claimed by more than half a decade, a sign that the thesis's "
-           "setup differs from ours." if better else ".")
-    return " ".join(html.escape(s) for s in (s1, s2, s3))
-
-
 # ============================================================================ the report
 def _verdict_table(rep: Report, verdicts, claim_keys: list[str], labels: dict[str, str]) -> None:
     rows, classes = [], []
     for c, v in verdicts:
         per = v.per_case()
-        row = [c.text, c.source, c.window, v.status] + [per.get(k, "-") for k in claim_keys]
-        rows.append(row)
+        claim = Markup(f"<b>{html.escape(c.title[0].upper() + c.title[1:])}</b><br><small>"
+                       f"{html.escape(c.text)}</small>")
+        rows.append([claim, c.source, c.window, v.status] + [per.get(k, "-") for k in claim_keys])
         classes.append(["", "", "", VERDICT_CLASS[v.status]] +
                        [VERDICT_CLASS.get(per.get(k, ""), "") for k in claim_keys])
-    rep.table(["Claim", "Where", "Checked on", "Verdict", *[f"({k})" for k in claim_keys]], rows,
-              classes=classes, caption="Cases: " + "; ".join(f"({k}) {labels[k]}" for k in claim_keys) +
+    rep.table(["Claim (the thesis's words below)", "Where", "Checked on", "Verdict", *[f"({k})" for k in claim_keys]],
+              rows, classes=classes, caption="Cases: " + "; ".join(f"({k}) {labels[k]}" for k in claim_keys) +
               ". 'law': the reaching law alone (Theorem 1's setting).")
 
 
+_RESULT_WORDS = {"yes": "holds", "no": "does not hold", BETTER: "better than claimed", "opposite": "opposite",
+                 "tie": "indistinguishable"}
+_MAX_LISTED = 12
+
+
+def _breakdown(v) -> str:
+    """Per case: its verdict, how many checks, and where the checks other than the commonest went."""
+    lines = []
+    for case in dict.fromkeys(o.case for o in v.outcomes):
+        mine = [o for o in v.outcomes if o.case == case]
+        counts: dict[str, list[str]] = {}
+        for o in mine:
+            counts.setdefault(o.result, []).append(o.where)
+        common = max(counts, key=lambda r: len(counts[r]))
+        if len(counts) == 1:
+            lines.append(f"<li><b>({html.escape(case)}) {html.escape(v.per_case()[case])}</b> (all {len(mine)} "
+                         f"checks: {html.escape(_RESULT_WORDS[common])})</li>")
+            continue
+        parts = [f"{_RESULT_WORDS[common]} in {len(counts[common])}"]
+        for r, where in counts.items():
+            if r == common:
+                continue
+            listed = ", ".join(where[:_MAX_LISTED]) + (f" and {len(where) - _MAX_LISTED} more"
+                                                         if len(where) > _MAX_LISTED else "")
+            parts.append(f"{_RESULT_WORDS[r]} in {len(where)}: {listed}")
+        per = v.per_case()[case]
+        lines.append(f"<li><b>({html.escape(case)}) {html.escape(per)}</b> ({len(mine)} checks: "
+                     f"{html.escape('; '.join(parts))})</li>")
+    return "<ul class='breakdown'>" + "".join(lines) + "</ul>" if lines else "no data"
+
+
 def _details(rep: Report, verdicts) -> None:
-    rows = [[c.key, c.rule, f"{c.window}: {c.why}", v.measured, v.explanation] for c, v in verdicts]
-    rep.table(["Claim", "Rule", "Window and why", "Measured", "Breakdown per case"], rows)
+    for c, v in verdicts:
+        rep.raw(f'<h4 id="claim-{html.escape(c.key)}">{html.escape(c.title[0].upper() + c.title[1:])}: '
+                f'<span class="{VERDICT_CLASS[v.status]}">{html.escape(v.status)}</span></h4>')
+        rep.paragraph(f"<i>{html.escape(c.text)}</i> ({html.escape(c.source)}). Key <code>{html.escape(c.key)}</code>. "
+                      f"Checked on: {html.escape(c.window)} ({html.escape(c.why)}).", raw=True)
+        rule = v.explanation.split(" Breakdown:")[0]
+        rep.paragraph(html.escape(rule) + _breakdown(v), raw=True)
+        rep.details("Every measured value", v.measured)
 
 
-def _metric_cell(v: float, name: str, j: int) -> str:
-    u = metric_unit(name, j)
-    return f"{_g(v)} {u}" if u != "-" else _g(v)
+def _metric_cell(v: float, name: str, j: int, digits: int = 3) -> str:
+    return fmt_quantity(v, metric_unit(name, j), digits)
+
+
+def _unit_words(metric: str) -> str:
+    """The unit of a metric on the revolute joints, and on the quill where it differs."""
+    rev, quill = metric_unit(metric, 0), metric_unit(metric, 2)
+    rev = "-" if rev == "-" else rev
+    return rev if rev == quill else f"{rev}; d3: {quill}"
+
+
+def _controller_groups(first: list[tuple[str, int]], names: tuple[str, ...]) -> tuple[list[str], list[tuple[str, int]]]:
+    header = [h for h, _ in first] + [jn for _ in names for jn in JOINT_NAMES]
+    return header, [(h, 1) for h, _ in first] + [(n, 4) for n in names]
 
 
 def _case_tables(rep: Report, main: dict, key: str, start: str) -> None:
-    runs = [(name, r) for (k, s, name), r in main.items() if k == key and s == start]
-    if not runs:
+    """One compact table per case and start: a row per metric, the joints of each controller side by side."""
+    names = tuple(n for n in _CONTROLLERS if (key, start, n) in main)
+    names += tuple(n for (k, s_, n) in main if k == key and s_ == start and n not in names)
+    if not names:
         return
     rows, classes = [], []
     for metric in KEY_METRICS:
-        for name, r in runs:
-            rows.append([metric, name, *[_metric_cell(float(r.metrics[metric][j]), metric, j) for j in range(4)]])
-            classes.append(["", "", "num", "num", "num", "num"])
-    rep.table(["metric", "controller", *JOINT_NAMES], rows, classes=classes,
-              caption=f"({key}) {runs[0][1].case.label()}. Units in each cell; max |e|_ss over t >= "
-                      f"{runs[0][1].metrics.conditions['t_ss']:g} s; t_max_abs_e is the time of the peak.")
+        row = [METRIC_LABELS[metric], _unit_words(metric)]
+        for n in names:
+            row += [float(main[(key, start, n)].metrics[metric][j]) for j in range(4)]
+        rows.append(row)
+        classes.append(["", "unit"] + ["num"] * (4 * len(names)))
+    run = main[(key, start, names[0])]
+    header, groups = _controller_groups([("metric", 1), ("unit", 1)], names)
+    groups[0], groups[1] = ("", 1), ("", 1)
+    rep.table(header, rows, classes=classes, groups=groups, compact=True,
+              caption=f"({key}) {run.case.label()}. 'steady': over t >= {run.metrics.conditions['t_ss']:g} s; "
+                      "time of max |e|: when the whole-run peak occurs; reaching time: n/a where |s| is still "
+                      "outside the band at the end.")
 
 
 def _activity_table(rep: Report, main: dict, keys: list[str]) -> None:
-    rows, classes = [], []
+    """The range of FSMC's k_fuz, and the shares of |u| from the switching and proportional terms."""
+    k_rows, const = [], {}
+    share_rows: dict[str, list[list[object]]] = {"switching_share": [], "proportional_share": []}
     for key in keys:
         for start in (ON_REF, OFFSET):
-            for (k, s, name), r in main.items():
-                if k != key or s != start or r.activity is None:
-                    continue
-                a = r.activity
-                rng = [f"{a['k_min'][j]:.4g}-{a['k_max'][j]:.4g}" if a["k_max"][j] != a["k_min"][j]
-                       else f"{a['k_min'][j]:.4g} (constant)" for j in range(4)]
-                share = [f"{100 * a['switching_share'][j]:.2g} %" for j in range(4)]
-                prop = [f"{100 * a['proportional_share'][j]:.2g} %" for j in range(4)]
-                rows.append([f"({key}) {'on-ref.' if start == ON_REF else 'offset'}", name, *rng, *share, *prop])
-                classes.append([""] * 2 + ["num"] * 12)
-    rep.table(["case, start", "controller", *[f"k range {jn} [1/s]" for jn in JOINT_NAMES],
-               *[f"switching share {jn}" for jn in JOINT_NAMES], *[f"proportional share {jn}" for jn in JOINT_NAMES]],
-              rows, classes=classes,
-              caption="k range: min-max over the run of the proportional gain in use (k_fuz for FSMC). Switching "
-                      "share: sum_k |(M^(q_k) Q exp(-alpha/|s_k|) sgn(s_k))_j| / sum_k |u_kj| (Q sgn(s_k) for SMC), "
-                      "M^ the controller's model's mass matrix at the recorded position, u the applied torque; "
-                      "proportional share: the same with k_k s_k.")
+            where = f"({key}) {_start_words(start)}"
+            acts = {n: main[(key, start, n)].activity for n in _CONTROLLERS if (key, start, n) in main}
+            acts = {n: a for n, a in acts.items() if a is not None}
+            if not acts:
+                continue
+            for n, a in acts.items():
+                if np.all(a["k_min"] == a["k_max"]):
+                    const.setdefault(n, set()).add(tuple(float(x) for x in a["k_min"]))
+            f = acts.get("FSMC")
+            if f is not None:
+                span = (f["k_max"] - f["k_min"]) / np.maximum(f["k_max"], 1e-300)
+                k_rows.append([where] + [f"{fmt_number(f['k_min'][j], 5)} - {fmt_number(f['k_max'][j], 5)}"
+                                         for j in range(4)] + [fmt_percent(span[j], 2) for j in range(4)])
+            for q, rows in share_rows.items():
+                rows.append([where] + [fmt_percent(acts[n][q][j], 2) if n in acts else "-"
+                                       for n in _CONTROLLERS for j in range(4)])
+    consts = "; ".join(f"{n} K = ({', '.join(fmt_number(x, 3) for x in next(iter(v)))}) 1/s"
+                       for n, v in const.items() if len(v) == 1)
+    if k_rows:
+        rep.table(["case, start", *JOINT_NAMES, *JOINT_NAMES], k_rows, compact=True,
+                  classes=[[""] + ["num"] * 8] * len(k_rows),
+                  groups=[("", 1), ("FSMC's k_fuz, min - max over the run [1/s]", 4),
+                          ("variation, (max - min) / max", 4)],
+                  caption="The fuzzy gain in use. " + (f"The other laws keep a constant gain: {consts}." if consts
+                                                       else ""))
+    n_col = 4 * len(_CONTROLLERS)
+    for q, words in (("switching_share", "Share of |u| from the switching term Q exp(-alpha/|s|) sgn(s) (Q sgn(s) "
+                                         "for SMC)"),
+                     ("proportional_share", "Share of |u| from the proportional term k s")):
+        rows = share_rows[q]
+        if rows:
+            header, groups = _controller_groups([("case, start", 1)], _CONTROLLERS)
+            groups[0] = ("", 1)
+            rep.table(header, rows, classes=[[""] + ["num"] * n_col] * len(rows), groups=groups, compact=True,
+                      caption=f"{words}: sum_k |(M^(q_k) w_k)_j| / sum_k |u_kj|, w_k the term, M^ the controller's "
+                              "model's mass matrix at the recorded position, u the applied torque. A share above "
+                              "100 % means the other terms of the law oppose this one.")
 
 
 def _pairs_table(rep: Report, main: dict, keys: list[str]) -> None:
@@ -215,13 +259,19 @@ def _pairs_table(rep: Report, main: dict, keys: list[str]) -> None:
                     continue
                 cells = []
                 for metric in _PAIR_METRICS:
+                    if metric == "max_abs_e":  # the error claims' window: the steady one from the offset start
+                        metric = dict(ERROR_WINDOWS)[start]
                     out = [compare_outcome(ra.metrics[metric][j], rb.metrics[metric][j]) for j in range(4)]
                     words = {"yes": a, "opposite": b, "tie": "="}
-                    cells.append(" ".join(f"{JOINT_NAMES[j]}:{words[o]}" for j, o in enumerate(out)))
-                rows.append([f"({key}) {'on-ref.' if start == ON_REF else 'offset'}", f"{a} vs {b}", *cells])
-    rep.table(["case, start", "pair", *[f"lower {m}" for m in _PAIR_METRICS]], rows,
-              caption=f"Which controller has the lower value, per joint; '=' where the two differ by less than "
-                      f"{100 * TIE_REL:g} %: indistinguishable in that case.")
+                    cells += [words[o] for o in out]
+                rows.append([f"({key}) {_start_words(start)}", f"{a} vs {b}", *cells])
+    header = ["case, start", "pair"] + [jn for _ in _PAIR_METRICS for jn in JOINT_NAMES]
+    groups = [("", 1), ("", 1)] + [(f"lower {METRIC_LABELS[m]}" + (" (offset start: steady)" if m == "max_abs_e"
+                                                                    else ""), 4) for m in _PAIR_METRICS]
+    classes = [["", ""] + ["tie" if c == "=" else "" for c in r[2:]] for r in rows]
+    rep.table(header, rows, groups=groups, classes=classes, compact=True,
+              caption=f"Which controller has the lower value, per joint; '=' (shaded) where the two differ by less "
+                      f"than {100 * TIE_REL:g} %: indistinguishable in that case.")
 
 
 def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[str, str], decay: dict,
@@ -231,7 +281,7 @@ def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[
         for key in pair:
             r = main.get((key, ON_REF, "FSMC"))
             if r is not None:
-                g_rows.append([f"({key}) {r.case.label()}", *[_metric_cell(float(r.metrics['max_abs_e'][j]),
+                g_rows.append([f"({key}) {r.case.short()}", *[_metric_cell(float(r.metrics['max_abs_e'][j]),
                                                                              "max_abs_e", j) for j in range(4)]])
     if g_rows:
         rep.paragraph(
@@ -248,14 +298,15 @@ def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[
             f"The thesis's model on the real robot. In case (b) ({b.case.label()}) FSMC's max |e| is " +
             ", ".join(f"{JOINT_NAMES[j]} {_metric_cell(float(b.metrics['max_abs_e'][j]), 'max_abs_e', j)}"
                       for j in range(4)) +
-            f": {', '.join(f'{x:.3g}x' for x in ratio)} that of case (c) ({c.case.label()}). The thesis's "
+            f": {', '.join(fmt_number(x) for x in ratio)} times that of case (c) ({c.case.label()}). The thesis's "
             "equations depart from rigid-body physics in ten ways (docs/model.md); a controller that inverts them "
             "leaves the difference to its reaching law.")
-    better = [(c.key, o) for c, v in verdicts for o in v.outcomes if o.result == BETTER]
+    better = [(c.title, o) for c, v in verdicts for o in v.outcomes if o.result == BETTER]
     if better:
         rep.paragraph(
             "Better than claimed. " + f"{len(better)} checks measure errors more than half a decade below the "
-            "thesis's stated order, e.g. " + "; ".join(f"{k} ({o.case}) {o.where}: {o.value}" for k, o in better[:6]) +
+            "thesis's stated order, e.g. " + "; ".join(f"'{k}', ({o.case}) {o.where}: {o.value}"
+                                                       for k, o in better[:6]) +
             ". With a perfect model and no disturbance the sliding-mode laws reduce to computed torque, whose error "
             "is set by the integrator and the sample period, not by the reaching law. The thesis's larger errors "
             "point to a setup of its own (a different reference, solver or model) that it does not state.")
@@ -267,9 +318,10 @@ def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[
         busy = [JOINT_NAMES[j] for j in range(4) if JOINT_NAMES[j] not in idle]
         rep.paragraph(
             f"Why the nominal case cannot tell SMC-exp from FSMC. In case ({claim_keys[0]}) FSMC's k_fuz stays "
-            "within " + ", ".join(f"{JOINT_NAMES[j]} {act['k_min'][j]:.5g}-{act['k_max'][j]:.5g}" for j in range(4)) +
+            "within " + ", ".join(f"{JOINT_NAMES[j]} {fmt_number(act['k_min'][j], 5)} - "
+                                  f"{fmt_number(act['k_max'][j], 5)}" for j in range(4)) +
             " 1/s and the switching term Q exp(-alpha/|s|) sgn(s) contributes " +
-            ", ".join(f"{JOINT_NAMES[j]} {100 * act['switching_share'][j]:.2g} %" for j in range(4)) + " of |u|. " +
+            ", ".join(f"{JOINT_NAMES[j]} {fmt_percent(act['switching_share'][j], 2)}" for j in range(4)) + " of |u|. " +
             (f"On {', '.join(idle)} k_fuz varies by less than {100 * TIE_REL:g} % and the switching term gives less "
              f"than {100 * TIE_REL:g} % of |u|: |s| stays far below alpha = 0.8, exp(-alpha/|s|) underflows, and "
              "FSMC acts as a fixed-gain linear law on the model's feedforward. 'Less effort' and 'FSMC best' there "
@@ -310,7 +362,7 @@ def _alternatives(rep: Report, verdicts, alt_verdicts: dict) -> None:
     base = {c.key: v.status for c, v in alt_verdicts[names[0]]}
     rows, classes = [], []
     for c, _ in verdicts:
-        row, cls = [c.key], [""]
+        row, cls = [c.title], [""]
         for name in names:
             st = dict((cc.key, vv.status) for cc, vv in alt_verdicts[name])[c.key]
             row.append(st)
@@ -345,7 +397,7 @@ def build_report(*, verdicts, alt_verdicts, main, sens, specs, exps, labels, dec
     opts = first.options
     rep = Report("scara-control: the thesis's claims, reproduced and checked")
     short = {k: main[(k, ON_REF, first.controllers[0].name)].case.without_start().short() for k in claim_keys}
-    rep.abstract(_abstract(verdicts, labels, short, main, claim_keys), raw=True)
+    rep.abstract(abstract_html(verdicts, main, claim_keys, short), raw=True)
 
     rep.heading("Verdicts", anchor="verdicts")
     rep.paragraph(
