@@ -64,7 +64,10 @@ def test_reproduce_writes_report_tables_and_figures(report_dir):
     assert {"controller_model", "gravity", "perturbations", "start", "case"} <= set(rows[0])
     # 6 cases x 2 starts x 3 controllers x every metric x 4 joints
     assert len(rows) == len(CASE_MATRIX) * 2 * 3 * len(METRIC_NAMES) * 4
-    assert len(list((report_dir / "runs").glob("*.npz"))) == len(CASE_MATRIX) * 2 * 3
+    # --save-runs main (the default): the runs of the cases drawn in the comparison figures, both starts
+    shown = [s.key for s in CASE_MATRIX if s.role == "claims" and s.figures]
+    assert sorted(p.name for p in (report_dir / "runs").glob("*.npz")) == sorted(
+        f"{k}_{start}_{c}.npz" for k in shown for start in STARTS for c in ("SMC", "SMC-exp", "FSMC"))
     sens = _csv(report_dir / "sensitivity.csv")
     n_sens = sum(s.sensitivity for s in CASE_MATRIX)
     assert len(sens) == n_sens * 3 * 7 * 6 * 4
@@ -145,6 +148,7 @@ def test_every_case_runs_from_both_starts():
         (["reproduce", "--model", "ideal"], "invalid choice: 'ideal'"),
         (["reproduce", "--t-final", "-1"], "expected a positive number"),
         (["reproduce", "--format", "jpg"], "invalid choice: 'jpg'"),
+        (["reproduce", "--save-runs", "some"], "invalid choice: 'some'"),
         (["animate", "missing.npz"], "no result file at missing.npz"),
     ],
 )
@@ -160,9 +164,10 @@ def test_reproduce_is_deterministic(tmp_path):
     kw = dict(t_final=0.2, quiet=True, models=("thesis",), sensitivity=(1e-4, 2e-4, 5e-4), alternatives=False,
               save_runs=False)
     reproduce(tmp_path / "1", **kw)
-    reproduce(tmp_path / "2", **kw)
-    for f in ("claims.json", "metrics.csv", "sensitivity.csv"):
+    reproduce(tmp_path / "2", **{**kw, "workers": 0})  # everything in one process: the same numbers
+    for f in ("claims.json", "metrics.csv", "sensitivity.csv", "alternatives.csv", "robust_terms.csv"):
         assert (tmp_path / "1" / f).read_text() == (tmp_path / "2" / f).read_text()
+    assert not list((tmp_path / "1" / "runs").glob("*.npz"))  # save_runs=False: none
 
 
 def test_animate_a_saved_run(report_dir, tmp_path):
@@ -247,3 +252,21 @@ def test_the_abstract_is_computed_from_verdicts_and_metrics():
     # the robust terms' activity moved
     s3d = abstract(*_abstract_inputs(u_share=0.05))[0][2]
     assert "the switching term gives up to 5 % of |u|" in s3d
+
+
+def test_worker_processes_give_the_same_metrics_as_this_process():
+    """A metrics-only job run in a forked worker (JobPool.submit) and the same job run here give
+    bit-identical metrics: the workers share the code and the kernels, only the process differs."""
+    from scara_control.experiments.reproduce.runs import JobPool, period_options
+
+    exp = build(SPECS["u"], OFFSET, t_final=0.2)
+    jobs = [Job(("x", i, cdt), exp, i, period_options(exp, cdt), keep=False) for i in range(3) for cdt in (1e-4, 2e-4)]
+    here = {j.tag: r for j, r in zip(jobs, run_jobs(jobs, threads=1), strict=True)}
+    with JobPool(2) as pool:
+        pool.submit(jobs)
+        there = {r.tag: r for r in pool.results()}
+    assert set(there) == set(here)
+    for tag, r in here.items():
+        for name in METRIC_NAMES:
+            np.testing.assert_array_equal(there[tag].metrics[name], r.metrics[name], err_msg=f"{tag} {name}")
+        assert there[tag].case == r.case

@@ -76,6 +76,9 @@ def add_reproduce_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--animate", action="store_true", help="also write an animation of the FSMC run (GIF)")
     p.add_argument("--t-final", type=_positive_float, default=None, metavar="SECONDS",
                    help="shorten every run (quick check; default: the thesis's 4 s)")
+    p.add_argument("--save-runs", choices=("all", "main", "none"), default="main",
+                   help="runs/*.npz to write: every run of the case matrix, those of the cases in the comparison "
+                        "figures (default), or none")
     p.set_defaults(func=cmd_reproduce)
     return p
 
@@ -86,7 +89,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     models = MODELS if args.model == "both" else (args.model,)
     out = reproduce(args.out, models=models, fmt=args.format, quiet=args.quiet, t_final=args.t_final,
-                    animate=args.animate)
+                    animate=args.animate, save_runs=args.save_runs)
     if not args.quiet:
         width = max(len(v["key"]) for v in out.verdicts)
         for v in out.verdicts:

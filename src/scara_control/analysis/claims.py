@@ -161,7 +161,9 @@ class Claim:
 
 # ============================================================================ rules
 def _fmt(x: float) -> str:
-    return "n/a" if not np.isfinite(x) else f"{x:.2g}"
+    from scara_control.analysis.report import fmt_number
+
+    return fmt_number(x, 2)
 
 
 def order_outcome(x: float, k: float) -> tuple[str, str]:

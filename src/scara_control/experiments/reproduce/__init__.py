@@ -8,8 +8,13 @@ on a second reference; computes the metrics, evaluates the claims
 (:mod:`.report`):
 
 ``report.html`` (self-contained), ``claims.json``, ``metrics.csv``, ``metrics.md``,
-``sensitivity.csv``, ``alternatives.csv``, ``figures/`` and ``runs/`` (one ``.npz`` result per
-run of the case matrix).
+``sensitivity.csv``, ``alternatives.csv``, ``robust_terms.csv``, ``figures/`` and ``runs/`` (one
+``.npz`` result per run: by default those of the cases drawn in the comparison figures,
+:data:`SAVE_RUNS`).
+
+Where the time goes (docs/performance.md): the metrics-only runs (the control-period sweep, the
+variants) go to two forked worker processes while this process runs the case matrix, whose whole
+series it keeps for the figures and ``runs/``; the figures are then drawn in two forked workers.
 """
 
 from __future__ import annotations
@@ -33,19 +38,31 @@ from scara_control.experiments.reproduce.cases import (
 )
 from scara_control.experiments.reproduce.runs import (
     Job,
+    JobPool,
     Run,
     law_decades,
     period_options,
     reaching_decades,
-    run_jobs,
+    warm_up,
 )
 from scara_control.metrics import Metrics
 
-__all__ = ["reproduce", "MODELS", "SENSITIVITY_CONTROL_DT", "ReproduceOutput", "CASE_MATRIX", "CaseSpec",
-           "reaching_decades", "law_decades"]
+__all__ = ["reproduce", "MODELS", "SENSITIVITY_CONTROL_DT", "SENSITIVITY_T_FINAL", "SAVE_RUNS", "ReproduceOutput",
+           "CASE_MATRIX", "CaseSpec", "reaching_decades", "law_decades"]
 
 MODELS = ("thesis", "rigid-body")
 SENSITIVITY_CONTROL_DT = (1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3)
+SENSITIVITY_T_FINAL = 2.0
+"""Horizon of the control-period sweep, s: the thesis reference's whole motion (the quintic ends at
+1.5 s) and 0.5 s at rest. The sweep asks how the chattering measures (HF power fraction, total
+variation) and the peak error scale with the period; the peak error of the on-reference runs lies
+in the motion, and the switching that makes sign-SMC's TV grow as 1/control_dt is there from the
+first step. The finest periods cost 10x and 5x a nominal run, so the sweep does not repeat the
+2 s at rest that the main runs already cover (docs/choices.md)."""
+SAVE_RUNS = ("all", "main", "none")
+"""``runs/*.npz`` written: every run of the case matrix, only those of the cases with comparison
+figures (the claims cases (a), (b), (u): what a reader re-plots with ``scara plot``/``compare``),
+or none."""
 
 
 @dataclass
@@ -64,18 +81,19 @@ class _Progress:
         if not quiet:
             from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+            # no refresh thread (auto_refresh=False): worker processes fork from this one
             self.bar = Progress(TextColumn("{task.description:<46}"), BarColumn(), TextColumn("{task.completed}/"
-                                "{task.total}"), TimeElapsedColumn(), transient=False)
+                                "{task.total}"), TimeElapsedColumn(), transient=False, auto_refresh=False)
             self.task = self.bar.add_task("scara reproduce", total=total)
             self.bar.start()
 
     def add(self, n: int) -> None:
         if not self.quiet:
-            self.bar.update(self.task, total=self.bar.tasks[0].total + n)
+            self.bar.update(self.task, total=self.bar.tasks[0].total + n, refresh=True)
 
     def step(self, what: str, n: int = 1) -> None:
         if not self.quiet:
-            self.bar.update(self.task, advance=n, description=what)
+            self.bar.update(self.task, advance=n, description=what, refresh=True)
 
     def close(self) -> None:
         if not self.quiet:
@@ -106,14 +124,17 @@ def reproduce(
     animate: bool = False,
     cases: Sequence[CaseSpec] = CASE_MATRIX,
     alternatives: bool = True,
-    save_runs: bool = True,
+    save_runs: str | bool = "main",
+    workers: int = 2,
 ) -> ReproduceOutput:
     """Run the case matrix and write the report into ``out_dir`` (see module docstring).
 
     ``models`` keeps the cases whose plant is one of them; ``t_final`` shortens every run (for
     quick checks; the verdicts then describe that horizon); ``cases`` replaces the case matrix
     (each spec is built from a preset with overrides, and labelled from the built objects);
-    ``alternatives`` runs the membership-function and reference variants.
+    ``alternatives`` runs the membership-function and reference variants; ``save_runs`` is one of
+    :data:`SAVE_RUNS` (``True``/``False``: "all"/"none"); ``workers``: worker processes for the
+    metrics-only runs and for the figures (0: everything in this process).
     """
     from scara_control.analysis.claims import ON_REF, CaseEvidence, Evidence, evaluate_claims
     from scara_control.experiments.reproduce import figures as F
@@ -127,6 +148,9 @@ def reproduce(
     for cdt in sensitivity:
         if not (cdt > 0 and math.isfinite(cdt)):
             raise ValueError(f"sensitivity control periods must be positive, got {cdt!r}")
+    save_runs = {True: "all", False: "none"}.get(save_runs, save_runs)  # type: ignore[call-overload]
+    if save_runs not in SAVE_RUNS:
+        raise ValueError(f"save_runs must be one of {', '.join(SAVE_RUNS)}, got {save_runs!r}")
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     out = Path(out_dir)
@@ -151,14 +175,16 @@ def reproduce(
         raise ValueError(f"no case of the matrix has a plant among {models}")
     claim_keys = [s.key for s in specs if s.role == "claims"]
 
-    jobs: list[Job] = []
+    local: list[Job] = []  # the case matrix: whole series kept, run in this process
     for (key, start), exp in exps.items():
-        jobs += [Job(("main", key, start), exp, i) for i in range(len(exp.controllers))]
+        local += [Job(("main", key, start), exp, i) for i in range(len(exp.controllers))]
+    remote: list[Job] = []  # metrics only: the worker processes
+    sweep_t = SENSITIVITY_T_FINAL if t_final is None else min(SENSITIVITY_T_FINAL, float(t_final))
     for spec in specs:
         if spec.sensitivity:
-            exp = exps[(spec.key, ON_REF)]
-            jobs += [Job(("sens", spec.key, cdt), exp, i, period_options(exp, cdt), keep=False)
-                     for i in range(len(exp.controllers)) for cdt in sensitivity]
+            exp = build(spec, ON_REF, t_final=sweep_t)
+            remote += [Job(("sens", spec.key, cdt), exp, i, period_options(exp, cdt), keep=False)
+                       for i in range(len(exp.controllers)) for cdt in sensitivity]
     if alternatives:
         for spec in specs:
             if spec.role != "claims":
@@ -169,13 +195,13 @@ def reproduce(
                 for vname, (ov, _) in FSMC_VARIANTS.items():
                     extra = {f"controllers[{fi}].{k}": v for k, v in ov.items()}
                     exp = build(spec, start, t_final=t_final, extra=extra)
-                    jobs.append(Job(("variant", vname, spec.key, start), exp, fi, keep=False))
+                    remote.append(Job(("variant", vname, spec.key, start), exp, fi, keep=False))
                 exp = build(spec, start, t_final=t_final, extra={"reference": SINUSOID_REFERENCE})
-                jobs += [Job(("variant", "sinusoid reference", spec.key, start), exp, i, keep=False)
-                         for i in range(len(exp.controllers))]
+                remote += [Job(("variant", "sinusoid reference", spec.key, start), exp, i, keep=False)
+                           for i in range(len(exp.controllers))]
     timings["build"] = time.perf_counter() - t0
 
-    progress = _Progress(quiet, len(jobs) + 4)
+    progress = _Progress(quiet, len(local) + len(remote) + 4)
     try:
         # -------------------------------------------------------------- simulate
         t1, c1 = time.perf_counter(), _cpu()
@@ -183,7 +209,15 @@ def reproduce(
         def done(run: Run) -> None:
             progress.step(f"{run.tag[0]} {'/'.join(str(x) for x in run.tag[1:])} {run.controller}")
 
-        results = run_jobs(jobs, on_done=done)
+        warm_up([j.exp for j in local + remote])  # kernels loaded once, before the workers fork
+        with JobPool(workers) as pool:
+            pool.submit(remote, done)
+            results = [pool.run_here(j, done) for j in local]
+            ref_exp = exps[(specs[0].key, ON_REF)]
+            by_name = {c.name: c for c in ref_exp.controllers}
+            decay = {law: law_decades(by_name[law]) for law in ("FSMC", "SMC") if law in by_name}
+            progress.step("reaching laws: approach to s = 0")
+            results += pool.results()
         main: dict[tuple[str, str, str], Run] = {}
         sens: dict[str, dict[str, list[tuple[float, Metrics]]]] = {}
         variants: dict[str, dict[tuple[str, str], dict[str, Metrics]]] = {}
@@ -195,10 +229,9 @@ def reproduce(
                 sens.setdefault(r.tag[1], {}).setdefault(r.controller, []).append((r.tag[2], r.metrics))
             else:
                 variants.setdefault(r.tag[1], {}).setdefault((r.tag[2], r.tag[3]), {})[r.controller] = r.metrics
-        ref_exp = exps[(specs[0].key, ON_REF)]
-        by_name = {c.name: c for c in ref_exp.controllers}
-        decay = {law: law_decades(by_name[law]) for law in ("FSMC", "SMC") if law in by_name}
-        progress.step("reaching laws: approach to s = 0")
+        for per in sens.values():  # in the order of the periods given
+            for items in per.values():
+                items.sort(key=lambda x: sensitivity.index(x[0]))
         timings["simulate"] = time.perf_counter() - t1
         timings["simulate_cpu"] = _cpu() - c1
 
@@ -229,14 +262,8 @@ def reproduce(
         R.write_tables(out, flat, sens, variants, main, labels)
         verdict_data = R.claims_json(verdicts, labels, alt_verdicts)
         (out / "claims.json").write_text(json.dumps(verdict_data, indent=2))
-        if save_runs:
-            import concurrent.futures as cf
-
-            with cf.ThreadPoolExecutor(max_workers=2) as pool:
-                list(pool.map(lambda kv: kv[1].result.save(rundir / (run_name(*kv[0]).replace("/", "_") + ".npz")),
-                              main.items()))
         timings["tables"] = time.perf_counter() - t2
-        progress.step("tables and runs/*.npz")
+        progress.step("tables")
 
         # -------------------------------------------------------------- figures
         t3, c3 = time.perf_counter(), _cpu()
@@ -246,9 +273,11 @@ def reproduce(
         thesis_case = claim_keys[0]
         compare = tuple(s.key for s in specs if s.role == "claims" and s.figures)
         tasks = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
-        progress.add(len(tasks))
-        figs = F.render_all(state, tasks, figdir, fmt, thesis_case=thesis_case,
-                            on_done=lambda name: progress.step(f"figure {name}"))
+        saves = {k: rundir / (run_name(*k).replace("/", "_") + ".npz") for k in main
+                 if save_runs == "all" or (save_runs == "main" and k[0] in compare)}
+        progress.add(len(tasks) + len(saves))
+        figs = F.render_all(state, tasks, figdir, fmt, thesis_case=thesis_case, saves=saves, workers=workers,
+                            on_done=lambda name: progress.step(name))
         timings["figures"] = time.perf_counter() - t3
         timings["figures_cpu"] = _cpu() - c3
 
@@ -261,7 +290,7 @@ def reproduce(
         t4 = time.perf_counter()
         report = R.build_report(verdicts=verdicts, alt_verdicts=alt_verdicts, main=main, sens=sens, specs=specs,
                                 exps=exps, labels=labels, decay=decay, figs=figs, state=state, anim=anim,
-                                timings=timings)
+                                timings=timings, sweep_t=sweep_t, saved=len(saves))
         path = report.write(out / "report.html")
         timings["report"] = time.perf_counter() - t4
         progress.step("report")

@@ -5,26 +5,35 @@ processes, with progress per figure.
 Every figure's title and caption are generated from the runs' objects (the case label of
 :mod:`scara_control.metrics.cases`); every axis carries its unit; each controller keeps its colour
 (:data:`~scara_control.analysis.plots.CONTROLLER_COLORS`) in every figure.
+
+Speed. Most of matplotlib's time goes into building axes and their ticks, not into drawing the
+(decimated) lines. Figures of one layout (the six thesis figures, the nine comparisons, the three
+period sweeps) therefore reuse one :class:`~matplotlib.figure.Figure` per worker process
+(:func:`layout`): its lines, bands and labels are removed and the next figure's drawn on the same
+axes, so that the axes, their tick objects and fonts are built once. The workers also write
+``runs/*.npz`` beside the figures.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from scara_control.analysis import plots
 from scara_control.analysis.claims import OFFSET, ON_REF, loglog_slope
-from scara_control.analysis.report import FigureRef
+from scara_control.analysis.report import FigureRef, fmt_number
+from scara_control.experiments.reproduce.runs import can_fork, forked_pool
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
-__all__ = ["FigureTask", "figure_tasks", "render_all", "save_figure", "PNG_DPI", "THESIS_FIGURES",
+__all__ = ["FigureTask", "figure_tasks", "render_all", "save_figure", "layout", "PNG_DPI", "THESIS_FIGURES",
            "torque_overlap", "TORQUE_OVERLAP_REL"]
 
 PNG_DPI = 150
@@ -45,13 +54,16 @@ TORQUE_OVERLAP_REL = 0.02
 
 @dataclass(frozen=True)
 class FigureTask:
-    """One figure to render: ``name`` (file stem), a builder reading the shared state, its caption."""
+    """One figure to render: ``name`` (file stem), a builder reading the shared state, its caption;
+    ``layout``: the key of the reusable figure it draws on (tasks of one layout are rendered one
+    after the other in a worker)."""
 
     name: str
     build: Callable[[dict[str, Any]], Figure]
     caption: str
     section: str
     wide: bool = True
+    layout: str = ""
 
 
 @dataclass
@@ -65,7 +77,7 @@ class FigureState:
     scheduler: Any = None
 
 
-_STATE: dict[str, FigureState] = {}
+_STATE: dict[str, Any] = {}
 
 
 def save_figure(fig: Figure, path: Path, fmt: str) -> Path:
@@ -91,7 +103,7 @@ def save_figure(fig: Figure, path: Path, fmt: str) -> Path:
         # 64 colours: line art loses nothing visible and the file shrinks 4x (the report stays < 10 MB);
         # the pixels go to Pillow directly (no PNG encoded and decoded on the way)
         rgba.convert("RGB").quantize(colors=64, method=Image.Quantize.FASTOCTREE).save(
-            path, format="PNG", dpi=(PNG_DPI, PNG_DPI))
+            path, format="PNG", dpi=(PNG_DPI, PNG_DPI), compress_level=3)
     return path
 
 
@@ -99,11 +111,71 @@ def save_figure(fig: Figure, path: Path, fmt: str) -> Path:
 LAYOUT = {"left": 0.85, "right": 0.2, "top": 0.8, "bottom": 0.55, "hspace": 0.45, "wspace": 0.3}
 """Fixed margins (inches) of the report's figures: constrained layout would draw each twice.
 tests/test_figures.py checks that no text leaves the canvas."""
+LABEL_PT, TICK_PT, TITLE_PT = 9.5, 9.0, 10.0
+"""Font sizes, points: a figure is shown at its natural width (96 CSS px per inch), so 9 pt is 12
+screen pixels, the smallest that reads comfortably."""
+
+_FIGS: dict[str, tuple[Figure, np.ndarray]] = {}
+"""The reusable figures of this process, by layout key."""
+
+
+def layout(key: str, figsize: tuple[float, float], nrows: int, ncols: int, **kw: Any) -> tuple[Figure, np.ndarray]:
+    """A figure of ``nrows`` x ``ncols`` axes for layout ``key``: the one this process drew last
+    with that key, emptied (lines, bands, texts, legends, titles and labels removed; autoscaling
+    on), or a new one. ``kw`` goes to :meth:`~matplotlib.figure.Figure.subplots` (e.g. ``sharex``);
+    one key must always come with the same shape and options."""
+    have = _FIGS.get(key)
+    if have is not None:
+        fig, axes = have
+        for ax in axes.flat:
+            for artist in [*ax.lines, *ax.collections, *ax.texts, *ax.patches]:
+                artist.remove()
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+            for loc in ("left", "center", "right"):
+                ax.set_title("", loc=loc)
+            ax.set_xlabel("")
+            ax.set_ylabel("")
+            ax.set_visible(True)
+            ax.relim()
+            ax.set_autoscale_on(True)
+        for leg in list(fig.legends):
+            leg.remove()
+        fig.suptitle("")
+        return fig, axes
+    fig = Figure(figsize=figsize)
+    axes = np.asarray(fig.subplots(nrows, ncols, squeeze=False, **kw))
+    for ax in axes.flat:
+        ax.tick_params(labelsize=TICK_PT)
+        # at most 6 ticks on round steps (0, 1, 2, 3, 4 s): fewer labels to lay out, and none at 0.8 s
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10]))
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10]))
+    _FIGS[key] = (fig, axes)
+    return fig, axes
+
+
+def _legend_below(fig: Figure, ax: Any, ncols: int, by_controller: bool = False) -> None:
+    """One legend for the whole figure, under the axes (it then covers no data); ``ax``'s own
+    legend, if any, is removed. ``by_controller``: entries ordered so that each column holds one
+    controller (labels start with its name)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if by_controller:
+        order = sorted(range(len(labels)), key=lambda i: (plots.CONTROLLER_ORDER.get(labels[i].split(" ")[0], 99), i))
+        handles, labels = [handles[i] for i in order], [labels[i] for i in order]
+    if ax.get_legend() is not None:
+        ax.get_legend().remove()
+    fig.legend(handles, labels, loc="lower center", ncols=min(len(labels), ncols), fontsize=8.5, frameon=False)
 
 
 def _fixed(fig: Figure, **kw: float) -> Figure:
     fig.set_layout_engine(None)
     return plots.fixed_layout(fig, **{**LAYOUT, **kw})
+
+
+def _sci_y(ax: Any) -> None:
+    """Linear y tick labels as a mantissa with a common power of ten when the values are small or
+    large (5e-5 reads '0.5' with '1e-4' above the axis, not '0.00005')."""
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4), useMathText=False)
 
 
 def _thesis_kind(controller: str, kind: str) -> Callable[[dict[str, Any]], Figure]:
@@ -114,21 +186,21 @@ def _thesis_kind(controller: str, kind: str) -> Callable[[dict[str, Any]], Figur
         color = plots.controller_color(controller)
         rows = (("u", r.u, plots.FORCE_UNITS), ("s", r.s, [f"{u}/s" for u in JOINT_UNITS])) if kind == "effort" \
             else (("e", r.e, JOINT_UNITS), ("ed", r.ed, [f"{u}/s" for u in JOINT_UNITS]))
-        fig = Figure(figsize=(12, 5.4))
-        axes = fig.subplots(2, 4, sharex=True)
+        fig, axes = layout("thesis", (12, 5.2), 2, 4, sharex=True)
         for i, (sym, data, units) in enumerate(rows):
             for j in range(4):
                 ax = axes[i, j]
                 plots._line(ax, r.t, data[:, j], lw=0.8, color=color)
-                ax.set_ylabel(f"{sym}{j + 1} [{units[j]}]", fontsize=8)
-                ax.tick_params(labelsize=7)
+                ax.set_ylabel(f"{sym}{j + 1} [{units[j]}]", fontsize=LABEL_PT)
                 ax.grid(True, alpha=0.3)
+                _sci_y(ax)
                 if i == 0:
-                    ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9, loc="right")
+                    ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=TITLE_PT, loc="right")
         for ax in axes[-1]:
-            ax.set_xlabel("t [s]", fontsize=8)
-        fig.suptitle(f"{controller}: {_KIND_WORDS[kind]}\n{run.case.short()}", fontsize=10)
-        return _fixed(fig, wspace=0.45)
+            ax.set_xlabel("t [s]", fontsize=LABEL_PT)
+            ax.set_xlim(float(r.t[0]), float(r.t[-1]))
+        fig.suptitle(f"{controller}: {_KIND_WORDS[kind]}\n{run.case.short()}", fontsize=TITLE_PT + 1)
+        return _fixed(fig, wspace=0.5, hspace=0.35, top=0.9)
     return build
 
 
@@ -139,19 +211,28 @@ _KIND_WORDS = {"effort": "control effort u (top) and sliding variables s (bottom
 def _compare(case: str, start: str, signal: str) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
         runs = [v for k, v in st["state"].runs.items() if k[0] == case and k[1] == start and v.result is not None]
+        runs.sort(key=lambda r: plots.CONTROLLER_ORDER.get(r.controller, 99))
         what = {"e": "|e|, position error", "u": "u, control effort", "s": "s, sliding variable"}[signal]
         title = f"{what}: {', '.join(r.controller for r in runs)}\n{runs[0].case.short()}"
-        return _fixed(plots.compare([r.result for r in runs], signal, logy=signal == "e", title=title))
+        fig, axes = layout(f"compare-{'log' if signal == 'e' else 'lin'}", (10, 5.2), 2, 2)
+        plots.compare([r.result for r in runs], signal, logy=signal == "e", title=title, axes=axes.ravel(),
+                      fontsize=LABEL_PT)
+        _legend_below(fig, axes[0, 0], ncols=len(runs))
+        return _fixed(fig, top=0.85, bottom=0.95)
     return build
 
 
 def _sensitivity(metric: str, label: str) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
+        from matplotlib.ticker import LogLocator, NullFormatter, NullLocator
+
         sens = st["state"].sensitivity
-        fig = Figure(figsize=(10, 6.0))
-        axes = fig.subplots(2, 2).ravel()
-        styles = ("o-", "s--", "^:")
+        fig, axes = layout("sensitivity", (10, 6.2), 2, 2)
+        axes = axes.ravel()
+        styles = ("-", "--", ":")
         for j, ax in enumerate(axes):
+            ax.set_xscale("log")
+            ax.set_yscale("log")
             for ci, (case, per) in enumerate(sens.items()):
                 for name, items in per.items():
                     items = sorted(items, key=lambda x: x[0])
@@ -160,17 +241,26 @@ def _sensitivity(metric: str, label: str) -> Callable[[dict[str, Any]], Figure]:
                     lab = f"{name} ({case})"
                     if metric == "tv":
                         lab += f", p = {loglog_slope(x, y):.2f}"
-                    ax.loglog(x, np.where(y > 0, y, np.nan), styles[ci % 3], color=plots.controller_color(name),
-                              ms=3.5, lw=0.9, label=lab)
+                    # one colour per controller; the case by line style; SMC-exp's hollow markers
+                    # ring FSMC's filled ones where the two coincide
+                    hollow = name == "SMC-exp"
+                    ax.plot(x, np.where(y > 0, y, np.nan), ls=styles[ci % 3], marker="os^"[ci % 3],
+                            color=plots.controller_color(name), ms=7 if hollow else 4,
+                            mfc="none" if hollow else plots.controller_color(name), mew=1.2, lw=0.9, label=lab)
             unit = _metric_unit(metric, j)
-            ax.set_ylabel(f"{label}{' [' + unit + ']' if unit != '-' else ' [-]'}", fontsize=8)
-            ax.set_xlabel("control_dt [s]", fontsize=8)
-            ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9, loc="right")
-            ax.grid(True, which="both", alpha=0.3)
-        axes[0].legend(fontsize=6, ncols=2)
+            ax.set_ylabel(f"{label} [{unit if unit != '-' else '-'}]", fontsize=LABEL_PT)
+            ax.set_xlabel("control_dt [s]", fontsize=LABEL_PT)
+            ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=TITLE_PT, loc="right")
+            ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # marks at the sampled 2e-5, 5e-5, ...
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.yaxis.set_major_locator(LogLocator(numticks=6))
+            ax.yaxis.set_minor_locator(NullLocator())
+            ax.grid(True, which="major", alpha=0.3)
+        _legend_below(fig, axes[0], ncols=6 if metric != "tv" else 3, by_controller=True)
         cases = ", ".join(f"({k})" for k in sens)
-        fig.suptitle(f"{label} against the control period\ncases {cases} (markers), on-reference start", fontsize=10)
-        return _fixed(fig, hspace=0.5)
+        fig.suptitle(f"{label} against the control period\ncases {cases} (line styles), on-reference start",
+                     fontsize=TITLE_PT + 1)
+        return _fixed(fig, hspace=0.55, top=0.85, bottom=1.15 if metric != "tv" else 1.35)
     return build
 
 
@@ -182,48 +272,58 @@ def _metric_unit(metric: str, j: int) -> str:
 
 def _gain_history(cases: tuple[str, ...]) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
-        fig = Figure(figsize=(10, 5.2))
-        axes = fig.subplots(2, 2, sharex=True).ravel()
+        fig, axes = layout("gain", (10, 5.4), 2, 2, sharex=True)
+        axes = axes.ravel()
         styles = ("-", "--", ":", "-.")
+        t_end = 0.0
         for ci, case in enumerate(cases):
             run = st["state"].runs.get((case, ON_REF, "FSMC"))
             if run is None or run.result is None:
                 continue
+            t_end = max(t_end, float(run.result.t[-1]))
             for j, ax in enumerate(axes):
-                plots._line(ax, run.result.t, run.result.k[:, j], lw=0.9, ls=styles[ci % 4],
+                plots._line(ax, run.result.t, run.result.k[:, j], lw=1.0, ls=styles[ci % 4],
                             color=plots.controller_color("FSMC"), label=f"({case})")
         for j, ax in enumerate(axes):
-            ax.set_ylabel(f"k_fuz,{j + 1} [1/s]", fontsize=8)
-            ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=9, loc="right")
+            ax.set_ylabel(f"k_fuz,{j + 1} [1/s]", fontsize=LABEL_PT)
+            ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=TITLE_PT, loc="right")
             ax.grid(True, alpha=0.3)
+            ax.set_xlim(0.0, t_end)
         for ax in axes[2:]:
-            ax.set_xlabel("t [s]")
-        axes[0].legend(fontsize=7)
-        fig.suptitle("FSMC's fuzzy gain k_fuz over the run\non-reference start, cases " +
-                     ", ".join(f"({c})" for c in cases), fontsize=10)
-        return _fixed(fig)
+            ax.set_xlabel("t [s]", fontsize=LABEL_PT)
+        axes[0].legend(fontsize=8)
+        fig.suptitle("FSMC's fuzzy gain k_fuz over the run (line style: case)\non-reference start, cases " +
+                     ", ".join(f"({c})" for c in cases), fontsize=TITLE_PT + 1)
+        return _fixed(fig, top=0.85)
     return build
 
 
 def _gravity(pairs: tuple[tuple[str, str], ...]) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
-        fig = Figure(figsize=(10, 3.8))
-        axes = fig.subplots(1, len(pairs), squeeze=False)[0]
+        fig, axes = layout(f"gravity-{len(pairs)}", (10, 4.0), 1, len(pairs))
+        axes = axes[0]
         for ax, pair in zip(axes, pairs, strict=True):
+            t_end = 0.0
             for ls, case in zip(("-", "--"), pair, strict=True):
                 run = st["state"].runs.get((case, ON_REF, "FSMC"))
                 if run is None:
                     continue
-                plots._line(ax, run.result.t, run.result.e[:, 2], log=True, lw=0.9, ls=ls,
-                            color=plots.controller_color("FSMC"), label=f"({case}) {run.case.gravity_words}")
-            ax.set_ylabel("|e3| [m]")
-            ax.set_xlabel("t [s]")
+                t_end = max(t_end, float(run.result.t[-1]))
+                peak = float(np.nanmax(np.abs(run.result.e[:, 2])))
+                plots._line(ax, run.result.t, run.result.e[:, 2], log=True, lw=1.0, ls=ls,
+                            color=plots.controller_color("FSMC"),
+                            label=f"({case}) {run.case.gravity_words}, max {peak:.1e} m")
+            ax.set_ylabel("|e3| [m]", fontsize=LABEL_PT)
+            ax.set_xlabel("t [s]", fontsize=LABEL_PT)
+            ax.set_xlim(0.0, t_end)
             run = st["state"].runs.get((pair[0], ON_REF, "FSMC"))
-            ax.set_title(f"{run.case.plant_model} plant, {run.case.controller_model} model" if run else "", fontsize=9)
-            ax.grid(True, which="both", alpha=0.3)
-            ax.legend(fontsize=7)
-        fig.suptitle("FSMC, quill error |e3| with and without the gravity term\non-reference start", fontsize=10)
-        return _fixed(fig)
+            ax.set_title(f"{run.case.plant_model} plant, {run.case.controller_model} model" if run else "",
+                         fontsize=TITLE_PT)
+            ax.grid(True, which="major", alpha=0.3)
+            ax.legend(fontsize=8, loc="upper right")
+        fig.suptitle("FSMC, quill error |e3| with and without the gravity term\non-reference start",
+                     fontsize=TITLE_PT + 1)
+        return _fixed(fig, top=0.85)
     return build
 
 
@@ -231,8 +331,16 @@ def _membership(index: int) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
         from scara_control.control.fuzzy import plot_membership_functions
 
-        return _fixed(plot_membership_functions(st["state"].scheduler, combined=True)[index], hspace=0.5,
-                      wspace=0.35, top=0.6)
+        fig = plot_membership_functions(st["state"].scheduler, combined=True, gain_curves=index == 1)[index]
+        if index == 1:  # both curves are FSMC's (two defuzzifiers): FSMC's colour, the style tells them apart
+            for ax in fig.axes:
+                for line in ax.lines:
+                    if line.get_label() in ("weighted-average", "centroid"):
+                        line.set_color(plots.controller_color("FSMC"))
+                        line.set_linestyle("-" if line.get_label() == "weighted-average" else "--")
+                if ax.get_legend() is not None:
+                    ax.legend(fontsize="small")
+        return _fixed(fig, hspace=0.5, wspace=0.35, top=0.6)
     return build
 
 
@@ -280,11 +388,11 @@ def figure_tasks(state: FigureState, *, thesis_case: str, compare_cases: tuple[s
             extra = ""
             if kind == "errors":
                 extra = (" The desired-vs-actual tracking figures are not redrawn: the largest error is " +
-                         ", ".join(f"{JOINT_NAMES[j]} {e[j]:.2g} {JOINT_UNITS[j]}" for j in range(4)) +
+                         ", ".join(f"{JOINT_NAMES[j]} {fmt_number(e[j], 2)} {JOINT_UNITS[j]}" for j in range(4)) +
                          ", far below a line width at the scale of the motion.")
             tasks.append(FigureTask(f"thesis_{name}_{kind}", _thesis_kind(name, kind),
                                     f"{name}, {_KIND_WORDS[kind]} (thesis Figs. {THESIS_FIGURES[name][kind]}); "
-                                    f"case ({thesis_case}): {run.case.label()}.{extra}", "thesis"))
+                                    f"case ({thesis_case}): {run.case.label()}.{extra}", "thesis", layout="thesis"))
     for case in compare_cases:
         for start, signals in ((ON_REF, ("e", "u")), (OFFSET, ("e",))):
             some = [v for k, v in th.items() if k[0] == case and k[1] == start]
@@ -293,73 +401,165 @@ def figure_tasks(state: FigureState, *, thesis_case: str, compare_cases: tuple[s
             for sig in signals:
                 what = {"e": "|e| (log scale)", "u": "u"}[sig]
                 note = _torque_note(state, case, start) if sig == "u" else ""
+                names = sorted((r.controller for r in some), key=lambda n: plots.CONTROLLER_ORDER.get(n, 99))
                 tasks.append(FigureTask(f"compare_{case}_{start}_{sig}", _compare(case, start, sig),
-                                        f"{what} of {', '.join(r.controller for r in some)}; case ({case}): "
-                                        f"{some[0].case.label()}.{note}", "compare"))
+                                        f"{what} of {', '.join(names)}; case ({case}): {some[0].case.label()}.{note}",
+                                        "compare", layout=f"compare-{sig}"))
     if state.sensitivity:
         cases = ", ".join(f"({k}) {state.labels.get(k, '')}" for k in state.sensitivity)
         for metric, label in (("max_abs_e", "max |e|"), ("tv", "total variation of u"),
                               ("hf_power_fraction", "HF power fraction of u")):
             extra = " The legend gives the fitted slope p of log TV against log control_dt." if metric == "tv" else ""
             tasks.append(FigureTask(f"sensitivity_{metric}", _sensitivity(metric, label),
-                                    f"{label} against the control period; markers: case {cases}; on-reference "
-                                    f"start.{extra}", "sensitivity"))
+                                    f"{label} against the control period, on-reference start; line style and marker: "
+                                    f"case {cases}; colour: controller (SMC-exp's hollow markers ring FSMC's where "
+                                    f"the two coincide).{extra}", "sensitivity", layout="sensitivity"))
     gain_cases = tuple(c for c in ("a", "b", "u") if (c, ON_REF, "FSMC") in th)
     if gain_cases:
         tasks.append(FigureTask("fsmc_gain", _gain_history(gain_cases),
-                                "FSMC's fuzzy gain k_fuz over the run: " + "; ".join(
+                                "FSMC's fuzzy gain k_fuz over the run (line style: case): " + "; ".join(
                                     f"({c}) {th[(c, ON_REF, 'FSMC')].case.label()}" for c in gain_cases) + ".",
-                                "robust"))
+                                "robust", layout="gain"))
     pairs = tuple(p for p in (("a", "d1"), ("c", "d2")) if all((k, ON_REF, "FSMC") in th for k in p))
     if pairs:
+        low = [k for p in pairs for k in p if th[(k, ON_REF, "FSMC")].result is not None and
+               float(np.nanmax(np.abs(th[(k, ON_REF, "FSMC")].result.e[:, 2]))) < 100 * plots.LOG_FLOOR]
+        note = (f" The gravity-compensated error of {', '.join(f'({k})' for k in low)} stays at the rounding level "
+                f"(below {100 * plots.LOG_FLOOR:g} m; the axis shows values from {plots.LOG_FLOOR:g} m), so its "
+                "curve is drawn only where it rises above that floor." if low else "")
         tasks.append(FigureTask("gravity_d3", _gravity(pairs),
                                 "FSMC's quill error with and without gravity compensation: " + "; ".join(
-                                    f"({k}) {th[(k, ON_REF, 'FSMC')].case.label()}" for p in pairs for k in p) + ".",
-                                "why"))
+                                    f"({k}) {th[(k, ON_REF, 'FSMC')].case.label()}" for p in pairs for k in p) + "."
+                                + note, "why", layout="gravity"))
     if state.scheduler is not None:
         tasks.append(FigureTask("membership", _membership(0),
                                 "Membership functions of FSMC's fuzzy gain (our choice, docs/fuzzy.md; cf. thesis "
                                 "Figs. 4.2-4.6): input sets VS..VL on |s1|..|s4| and the output sets on k_f.",
-                                "fuzzy"))
+                                "fuzzy", layout="membership"))
         tasks.append(FigureTask("fuzzy_gain", _membership(1),
                                 "The resulting gain k_fuz(|s|) = clamp(N k_f(|s|), K1, K2) per joint, for both "
-                                "defuzzifiers (not in the thesis).", "fuzzy"))
+                                "defuzzifiers of FSMC (solid: weighted average, the thesis's eq. 4.10; dashed: "
+                                "centroid; not in the thesis).", "fuzzy", layout="fuzzy"))
     return tasks
 
 
-def _render(args: tuple[int, str, str]) -> tuple[int, Path, float]:
-    i, folder, fmt = args
+def _render(i: int, folder: str, fmt: str) -> tuple[int, Path, float]:
     st = _STATE["current"]
     task = st.tasks[i]  # type: ignore[attr-defined]
     fig = task.build({"state": st, "thesis_case": st.thesis_case})  # type: ignore[attr-defined]
     return i, save_figure(fig, Path(folder) / task.name, fmt), float(fig.get_size_inches()[0])
 
 
+def _save_run(key: tuple) -> tuple:
+    st = _STATE["current"]
+    st.runs[key].result.save(st.saves[key])  # type: ignore[attr-defined]
+    return key
+
+
+_WEIGHT = {"thesis": 1.3, "sensitivity": 1.3}
+"""Relative drawing cost of a figure by layout (8 axes, or log-log with markers), 1 otherwise."""
+
+
+def _chunk(items: list[tuple[str, Any, str, float]], n: int) -> list[list[tuple[str, Any]]]:
+    """Split ``(kind, arg, group, cost)`` items into ``n`` lists of about equal cost, keeping each
+    group (a figure layout) in one list where the balance allows: whole groups, largest first, go
+    to the lightest list."""
+    groups: dict[str, list[tuple[str, Any, str, float]]] = {}
+    for it in items:
+        groups.setdefault(it[2], []).append(it)
+    chunks: list[list[tuple[str, Any]]] = [[] for _ in range(n)]
+    load = [0.0] * n
+    share = sum(x[3] for x in items) / n
+    for g in sorted(groups.values(), key=lambda g: -sum(x[3] for x in g)):
+        total = sum(x[3] for x in g)
+        k = load.index(min(load))
+        if load[k] + total > share * 1.15 and len(g) > 1:  # would unbalance the lists: deal it out
+            for it in g:
+                k = load.index(min(load))
+                chunks[k].append(it[:2])
+                load[k] += it[3]
+            continue
+        chunks[k] += [it[:2] for it in g]
+        load[k] += total
+    return [c for c in chunks if c]
+
+
+def _work(chunk: list[tuple[str, Any]], folder: str, fmt: str) -> list[tuple[str, Any]]:
+    """One worker's share: figures (drawn layout by layout, reusing each layout's figure) and runs
+    to write; each finished item is also put on the inherited progress queue, if any."""
+    queue = _STATE.get("queue")
+    out = []
+    for kind, arg in chunk:
+        res = _render(arg, folder, fmt) if kind == "fig" else _save_run(arg)
+        out.append((kind, res))
+        if queue is not None:
+            queue.put((kind, res))
+    return out
+
+
+def warm_matplotlib() -> None:
+    """Import the PNG path and draw a small figure with text here, so that forked workers inherit
+    the loaded modules, fonts and glyph caches instead of each loading them."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image  # noqa: F401 - imported for the workers
+
+    fig = Figure(figsize=(2, 1.5))
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0, 1e-5])
+    ax.semilogy([1, 2], [1e-3, 1e-1])
+    ax.set_title("warm 0.1 |e1| [rad]", fontsize=TITLE_PT)
+    ax.set_xlabel("t [s]", fontsize=LABEL_PT)
+    ax.tick_params(labelsize=TICK_PT)
+    FigureCanvasAgg(fig).draw()
+
+
 def render_all(state: FigureState, tasks: list[FigureTask], folder: Path, fmt: str, *, thesis_case: str,
-               on_done: Callable[[str], None] | None = None, workers: int = 2) -> dict[str, list[FigureRef]]:
-    """Render every task into ``folder`` (two forked processes where the platform forks, else in
-    this process), calling ``on_done(name)`` per figure; the figure refs by section, in order."""
+               on_done: Callable[[str], None] | None = None, workers: int = 2,
+               saves: dict[tuple, Path] | None = None) -> dict[str, list[FigureRef]]:
+    """Render every task into ``folder`` and write the runs of ``saves`` (run key -> .npz path),
+    in ``workers`` forked processes where the platform forks, else in this process, calling
+    ``on_done(what)`` per figure and per file; the figure refs by section, in report order.
+
+    Each worker gets whole layouts where the balance allows (:func:`_chunk`), so that it draws
+    the figures of a layout on one figure (:func:`layout`)."""
     state.tasks = tasks  # type: ignore[attr-defined]
     state.thesis_case = thesis_case  # type: ignore[attr-defined]
+    state.saves = dict(saves or {})  # type: ignore[attr-defined]
     _STATE["current"] = state
     paths: dict[int, Path] = {}
     widths: dict[int, float] = {}
-    jobs = [(i, str(folder), fmt) for i in range(len(tasks))]
-    try:
-        if workers > 1 and "fork" in mp.get_all_start_methods() and len(tasks) > 1:
-            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
-                futures = [pool.submit(_render, j) for j in jobs]
-                for f in as_completed(futures):
-                    i, p, widths[i] = f.result()
-                    paths[i] = p
-                    if on_done:
-                        on_done(tasks[i].name)
+    items = [("fig", i, t.layout or t.name, _WEIGHT.get(t.layout, 1.0)) for i, t in enumerate(tasks)]
+    items += [("run", k, f"run {k}", 0.6) for k in state.saves]  # type: ignore[attr-defined]
+
+    def done(kind: str, res: Any) -> None:
+        if kind == "fig":
+            i, paths[i], widths[i] = res
+            what = f"figure {tasks[i].name}"
         else:
-            for j in jobs:
-                i, p, widths[i] = _render(j)
-                paths[i] = p
-                if on_done:
-                    on_done(tasks[i].name)
+            what = f"runs/{state.saves[res].name}"  # type: ignore[attr-defined]
+        if on_done:
+            on_done(what)
+
+    try:
+        chunks = _chunk(items, max(1, workers))
+        if workers > 1 and can_fork() and len(chunks) > 1:
+            warm_matplotlib()
+            queue = _STATE["queue"] = mp.get_context("fork").SimpleQueue()  # inherited by the workers
+            with forked_pool(len(chunks)) as pool:
+                futures = [pool.submit(_work, c, str(folder), fmt) for c in chunks]
+                while True:
+                    finished = all(f.done() for f in futures)
+                    while not queue.empty():
+                        done(*queue.get())
+                    if finished:
+                        break
+                    wait(futures, timeout=0.05, return_when=FIRST_COMPLETED)
+                for f in futures:
+                    f.result()  # a worker's exception surfaces here
+        else:
+            for c in chunks:
+                for kind, res in _work(c, str(folder), fmt):
+                    done(kind, res)
     finally:
         _STATE.clear()
     out: dict[str, list[FigureRef]] = {}

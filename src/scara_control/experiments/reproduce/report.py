@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import html
 import io
+import os
 import platform
 from pathlib import Path
 from typing import Any
@@ -303,10 +304,13 @@ def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[
             "leaves the difference to its reaching law.")
     better = [(c.title, o) for c, v in verdicts for o in v.outcomes if o.result == BETTER]
     if better:
+        by_claim: dict[str, list[str]] = {}
+        for title, o in better:
+            by_claim.setdefault(title, []).append(f"({o.case}) {o.where} {o.value.split(' (')[0]}")
         rep.paragraph(
             "Better than claimed. " + f"{len(better)} checks measure errors more than half a decade below the "
-            "thesis's stated order, e.g. " + "; ".join(f"'{k}', ({o.case}) {o.where}: {o.value}"
-                                                       for k, o in better[:6]) +
+            "thesis's stated order: " + "; ".join(
+                f"'{t}' in {len(w)} ({', '.join(w[:4])}{', ...' if len(w) > 4 else ''})" for t, w in by_claim.items()) +
             ". With a perfect model and no disturbance the sliding-mode laws reduce to computed torque, whose error "
             "is set by the integrator and the sample period, not by the reaching law. The thesis's larger errors "
             "point to a setup of its own (a different reference, solver or model) that it does not state.")
@@ -357,6 +361,32 @@ def _why(rep: Report, main: dict, verdicts, claim_keys: list[str], labels: dict[
         rep.table(["case", "controller", *[f"p {jn}" for jn in JOINT_NAMES]], slopes, digits=2)
 
 
+def _sweep_table(rep: Report, sens: dict) -> None:
+    """Per case and control period: TV(SMC) / TV of each smooth law, per joint, and their largest HF fraction."""
+    smooth = ("SMC-exp", "FSMC")
+    rows = []
+    for key, per in sens.items():
+        if "SMC" not in per:
+            continue
+        base = dict(per["SMC"])
+        others = {n: dict(per.get(n, [])) for n in smooth}
+        for cdt in sorted(base):
+            row: list[object] = [f"({key})", fmt_number(cdt)]
+            for n in smooth:
+                m = others[n].get(cdt)
+                row += [float(x) for x in base[cdt]["tv"] / np.maximum(m["tv"], 1e-300)] if m else ["-"] * 4
+            row += [float(np.nanmax(others[n][cdt]["hf_power_fraction"])) if cdt in others[n] else "-" for n in smooth]
+            rows.append(row)
+    if not rows:
+        return
+    header = ["case", "control_dt [s]", *JOINT_NAMES, *JOINT_NAMES, *smooth]
+    groups = [("", 1), ("", 1), ("TV(SMC) / TV(SMC-exp)", 4), ("TV(SMC) / TV(FSMC)", 4), ("max HF fraction [-]", 2)]
+    rep.table(header, rows, groups=groups, compact=True,
+              caption="Ratio of the total variation of sign-SMC's torque to that of SMC-exp and FSMC, per control "
+                      "period, on-reference start, over the sweep's horizon; it grows as 1/control_dt (slopes in "
+                      "'Why some claims do not reproduce'). Last columns: the smooth laws' largest HF power fraction.")
+
+
 def _alternatives(rep: Report, verdicts, alt_verdicts: dict) -> None:
     names = list(alt_verdicts)
     base = {c.key: v.status for c, v in alt_verdicts[names[0]]}
@@ -385,7 +415,7 @@ def _sinusoid_words() -> str:
 
 
 def build_report(*, verdicts, alt_verdicts, main, sens, specs, exps, labels, decay, figs, state, anim,
-                 timings) -> Report:
+                 timings, sweep_t: float, saved: int) -> Report:
     import numba
     import scipy
 
@@ -439,22 +469,16 @@ def build_report(*, verdicts, alt_verdicts, main, sens, specs, exps, labels, dec
     rep.figures(figs.get("compare", []))
 
     rep.heading("Chattering and the control period", anchor="sensitivity")
-    rows = []
-    for key, per in sens.items():
-        if "SMC" not in per:
-            continue
-        base = {c: m for c, m in per["SMC"]}
-        for name in ("SMC-exp", "FSMC"):
-            for cdt, m in sorted(per.get(name, []), key=lambda x: x[0]):
-                if cdt in base:
-                    ratio = base[cdt]["tv"] / np.maximum(m["tv"], 1e-300)
-                    rows.append([f"({key})", name, f"{cdt:g}", *[float(x) for x in ratio],
-                                 float(np.nanmax(m["hf_power_fraction"]))])
-    rep.table(["case", "controller", "control_dt [s]", *[f"TV(SMC)/TV {jn}" for jn in JOINT_NAMES],
-               "max HF fraction"], rows,
-              caption="Ratio of the total variation of sign-SMC's torque to that of SMC-exp and FSMC, per control "
-                      "period, on-reference start; it grows as 1/control_dt (slopes in 'Why some claims do not "
-                      "reproduce').")
+    if sens:
+        periods = sorted({c for per in sens.values() for items in per.values() for c, _ in items})
+        rep.paragraph(
+            f"Every controller of cases {', '.join(f'({k})' for k in sens)} at control periods "
+            f"{', '.join(fmt_number(c) for c in periods)} s (plant step 1e-4 s where the period is a multiple of "
+            f"it, else the period), on-reference start, over the first {sweep_t:g} s: the whole motion of the "
+            "reference and the start of the rest, where the peak errors and the switching that makes sign-SMC's TV "
+            "grow as 1/control_dt both lie. The finest periods cost 10x and 5x a nominal run; the rest of the "
+            "main runs adds nothing to how the measures scale (docs/choices.md).")
+    _sweep_table(rep, sens)
     rep.figures(figs.get("sensitivity", []))
 
     rep.heading("Sensitivity to what the thesis leaves open", anchor="alternatives")
@@ -478,8 +502,10 @@ def build_report(*, verdicts, alt_verdicts, main, sens, specs, exps, labels, dec
         "the package presets " + ", ".join(f"<code>{html.escape(p)}.toml</code>" for p in
                                            dict.fromkeys(s.preset for s in specs)) +
         ". Raw data next to this file: metrics.csv, sensitivity.csv, alternatives.csv, robust_terms.csv, "
-        f"claims.json, runs/*.npz. Time (wall, CPU): build {timings.get('build', 0):.1f} s, simulations "
+        "claims.json" + (f", runs/*.npz ({saved} runs: <code>scara reproduce --save-runs all</code> writes every run "
+                         "of the case matrix)" if saved else " (no runs/*.npz: --save-runs none)") +
+        f". Time (wall, CPU of this process and its workers): build {timings.get('build', 0):.1f} s, simulations "
         f"{timings.get('simulate', 0):.1f} s ({timings.get('simulate_cpu', 0):.1f} s CPU), tables "
-        f"{timings.get('tables', 0):.1f} s, figures {timings.get('figures', 0):.1f} s "
-        f"({timings.get('figures_cpu', 0):.1f} s CPU).", raw=True)
+        f"{timings.get('tables', 0):.1f} s, figures and runs/ {timings.get('figures', 0):.1f} s "
+        f"({timings.get('figures_cpu', 0):.1f} s CPU), on {os.cpu_count()} CPUs.", raw=True)
     return rep

@@ -1,15 +1,24 @@
-"""The simulations of ``scara reproduce``: jobs, running them on two threads, and what is measured
-beyond the metrics (how much the robust terms act; how |s| approaches 0 under a reaching law).
+"""The simulations of ``scara reproduce``: jobs, running them in this process and in forked worker
+processes at once, and what is measured beyond the metrics (how much the robust terms act; how
+|s| approaches 0 under a reaching law).
 
-The compiled simulator releases the GIL, so the runs of one process share its compiled kernels
-and run two at a time on two threads (:func:`run_jobs`); nothing is pickled.
+A run is mostly Python around a short compiled loop (preparing the reference, the metrics, the
+Welch spectrum of the torque, the robust-term shares): threads share one GIL and barely overlap,
+so :class:`JobPool` runs the metrics-only jobs (the control-period sweep, the variants) in forked
+worker processes, which inherit the loaded kernels and return only small :class:`Run` objects,
+while this process runs the jobs whose whole series it keeps (their results would otherwise be
+pickled back, 10 MB each). :func:`run_jobs` runs a list of jobs on threads (tests, small lists).
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+import multiprocessing as mp
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,7 +31,9 @@ from scara_control.metrics.cases import Case
 from scara_control.sim.result import Result
 from scara_control.sim.simulate import simulate
 
-__all__ = ["Job", "Run", "run_jobs", "robust_activity", "reaching_decades", "law_decades", "DECADE_LEVELS",
+__all__ = ["Job", "Run", "run_jobs", "JobPool", "forked_pool", "can_fork", "job_cost", "warm_up", "robust_activity",
+           "reaching_decades",
+           "law_decades", "DECADE_LEVELS",
            "period_options", "BASE_DT"]
 
 BASE_DT = 1e-4
@@ -72,6 +83,116 @@ def _run(job: Job) -> Run:
     m = compute_metrics(r, exp.metrics)
     act = robust_activity(r, ctrl) if job.keep else None
     return Run(job.tag, ctrl.name, case, r if job.keep else None, m, act)
+
+
+def job_cost(job: Job) -> float:
+    """A relative cost estimate of a job: its number of control steps, times 25 for a centroid-
+    defuzzified FSMC (Mamdani inference on a grid at every step; measured 20-30x the weighted average)."""
+    exp = job.exp
+    options = exp.options if job.options is None else job.options
+    steps = exp.t_final / options.dt
+    sched = getattr(exp.controllers[job.index], "scheduler", None)
+    return steps * (25.0 if getattr(sched, "defuzzifier", "") == "centroid" else 1.0)
+
+
+def warm_up(exps: Sequence[Experiment]) -> None:
+    """Load (or compile) every kernel the jobs will call, here, before worker processes fork: a
+    two-step run of each controller of ``exps`` with its metrics and robust-term shares. Forked
+    workers then inherit the loaded kernels instead of each loading (or compiling) them again."""
+    seen = set()
+    for exp in exps:
+        for ctrl in exp.controllers:
+            key = (exp.plant.name, type(ctrl).__name__, getattr(getattr(ctrl, "scheduler", None), "defuzzifier", ""))
+            if key in seen:
+                continue
+            seen.add(key)
+            opts = exp.options
+            r = simulate(exp.plant, ctrl, exp.reference, 2 * opts.sample_period, options=opts, q0=exp.q0,
+                         qd0=exp.qd0, perturbations=exp.perturbations, label=ctrl.name)
+            robust_activity(r, ctrl)
+            compute_metrics(r, exp.metrics.replace(t_ss=None))
+
+
+@contextlib.contextmanager
+def forked_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """A pool of ``workers`` processes forked from this one (they inherit its modules, loaded
+    kernels and data). The garbage collector's objects are frozen first (:func:`gc.freeze`), so
+    that a collection in a worker does not touch, and copy, every page it inherited."""
+    gc.collect()
+    gc.freeze()
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            yield pool
+    finally:
+        gc.unfreeze()
+
+
+def can_fork() -> bool:
+    return "fork" in mp.get_all_start_methods()
+
+
+class JobPool:
+    """Jobs run at once in this process (:meth:`run_here`) and in ``workers`` forked processes
+    (:meth:`submit`, for jobs that keep no series: their Run crosses the process boundary).
+
+    Use as a context manager; call :meth:`submit` before this process starts any thread (fork
+    copies only the calling thread). Where the platform cannot fork, or ``workers`` is 0,
+    submitted jobs run in this process when their results are collected.
+    """
+
+    def __init__(self, workers: int = 2) -> None:
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+        self._stack = contextlib.ExitStack()
+        self._futures: list[Future] = []
+        self._later: list[tuple[Job, Callable[[Run], None] | None]] = []
+        self._lock = threading.Lock()
+
+    def __enter__(self) -> JobPool:
+        if self.workers > 0 and can_fork():
+            self._pool = self._stack.enter_context(forked_pool(self.workers))
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._pool is not None and exc[0] is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        self._stack.close()
+
+    def submit(self, jobs: Sequence[Job], on_done: Callable[[Run], None] | None = None) -> None:
+        """Queue metrics-only jobs for the workers, costliest first (the pool's load balances)."""
+        for job in jobs:
+            if job.keep:
+                raise ValueError(f"job {job.tag} keeps its series: run it with run_here")
+        order = sorted(range(len(jobs)), key=lambda i: -job_cost(jobs[i]))
+        if self._pool is None:
+            self._later += [(jobs[i], on_done) for i in order]
+            return
+        for i in order:
+            fut = self._pool.submit(_run, jobs[i])
+            if on_done is not None:
+                fut.add_done_callback(lambda f: self._report(on_done, f))
+            self._futures.append(fut)
+
+    def _report(self, on_done: Callable[[Run], None], fut: Future) -> None:
+        if fut.cancelled() or fut.exception() is not None:
+            return
+        with self._lock:
+            on_done(fut.result())
+
+    def run_here(self, job: Job, on_done: Callable[[Run], None] | None = None) -> Run:
+        run = _run(job)
+        if on_done is not None:
+            with self._lock:
+                on_done(run)
+        return run
+
+    def results(self) -> list[Run]:
+        """The submitted jobs' runs, waiting for them (costliest first; each carries its tag)."""
+        if self._pool is None:
+            runs = [self.run_here(job, done) for job, done in self._later]
+            self._later = []
+            return runs
+        return [f.result() for f in self._futures]
 
 
 def run_jobs(jobs: Sequence[Job], *, on_done: Callable[[Run], None] | None = None, threads: int = 2) -> list[Run]:
