@@ -41,6 +41,7 @@ from scara_control.experiments.reproduce.runs import (
     JobPool,
     Run,
     law_decades,
+    paused_gc,
     period_options,
     reaching_decades,
     warm_up,
@@ -212,7 +213,8 @@ def reproduce(
         warm_up([j.exp for j in local + remote])  # kernels loaded once, before the workers fork
         with JobPool(workers) as pool:
             pool.submit(remote, done)
-            results = [pool.run_here(j, done) for j in local]
+            with paused_gc():
+                results = [pool.run_here(j, done) for j in local]
             ref_exp = exps[(specs[0].key, ON_REF)]
             by_name = {c.name: c for c in ref_exp.controllers}
             decay = {law: law_decades(by_name[law]) for law in ("FSMC", "SMC") if law in by_name}

@@ -30,7 +30,7 @@ from matplotlib.ticker import MaxNLocator
 from scara_control.analysis import plots
 from scara_control.analysis.claims import OFFSET, ON_REF, loglog_slope
 from scara_control.analysis.report import FigureRef, fmt_number
-from scara_control.experiments.reproduce.runs import can_fork, forked_pool
+from scara_control.experiments.reproduce.runs import can_fork, forked_pool, paused_gc
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
 __all__ = ["FigureTask", "figure_tasks", "render_all", "save_figure", "layout", "PNG_DPI", "THESIS_FIGURES",
@@ -50,6 +50,8 @@ tracking figures (5.4, 5.6, ...) are not redrawn: the curves coincide within a l
 caption gives the largest error)."""
 TORQUE_OVERLAP_REL = 0.02
 """Two torque curves closer than 2 % of the peak coincide at figure resolution."""
+BAND_NOTE = (" A signal that oscillates faster than the figure resolves (sign-SMC's chattering) is drawn as its "
+             "min-max band, shaded, with the band's middle as its line.")
 
 
 @dataclass(frozen=True)
@@ -95,14 +97,15 @@ def save_figure(fig: Figure, path: Path, fmt: str) -> Path:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from PIL import Image
 
-        fig.set_dpi(PNG_DPI)
+        if fig.get_dpi() != PNG_DPI:
+            fig.set_dpi(PNG_DPI)
         canvas = FigureCanvasAgg(fig)
         canvas.draw()
         w, h = canvas.get_width_height(physical=True)
         rgba = Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
         # 64 colours: line art loses nothing visible and the file shrinks 4x (the report stays < 10 MB);
         # the pixels go to Pillow directly (no PNG encoded and decoded on the way)
-        rgba.convert("RGB").quantize(colors=64, method=Image.Quantize.FASTOCTREE).save(
+        rgba.quantize(colors=64, method=Image.Quantize.FASTOCTREE).save(
             path, format="PNG", dpi=(PNG_DPI, PNG_DPI), compress_level=3)
     return path
 
@@ -143,7 +146,7 @@ def layout(key: str, figsize: tuple[float, float], nrows: int, ncols: int, **kw:
             leg.remove()
         fig.suptitle("")
         return fig, axes
-    fig = Figure(figsize=figsize)
+    fig = Figure(figsize=figsize, dpi=PNG_DPI)
     axes = np.asarray(fig.subplots(nrows, ncols, squeeze=False, **kw))
     for ax in axes.flat:
         ax.tick_params(labelsize=TICK_PT)
@@ -214,9 +217,11 @@ def _compare(case: str, start: str, signal: str) -> Callable[[dict[str, Any]], F
         runs.sort(key=lambda r: plots.CONTROLLER_ORDER.get(r.controller, 99))
         what = {"e": "|e|, position error", "u": "u, control effort", "s": "s, sliding variable"}[signal]
         title = f"{what}: {', '.join(r.controller for r in runs)}\n{runs[0].case.short()}"
-        fig, axes = layout(f"compare-{'log' if signal == 'e' else 'lin'}", (10, 5.2), 2, 2)
+        fig, axes = layout(f"compare-{'log' if signal == 'e' else 'lin'}", (10, 5.2), 2, 2, sharex=True)
         plots.compare([r.result for r in runs], signal, logy=signal == "e", title=title, axes=axes.ravel(),
                       fontsize=LABEL_PT)
+        for ax in axes[0]:  # the shared time axis is labelled once, under the bottom row
+            ax.set_xlabel("")
         _legend_below(fig, axes[0, 0], ncols=len(runs))
         return _fixed(fig, top=0.85, bottom=0.95)
     return build
@@ -227,7 +232,7 @@ def _sensitivity(metric: str, label: str) -> Callable[[dict[str, Any]], Figure]:
         from matplotlib.ticker import LogLocator, NullFormatter, NullLocator
 
         sens = st["state"].sensitivity
-        fig, axes = layout("sensitivity", (10, 6.2), 2, 2)
+        fig, axes = layout("sensitivity", (10, 6.2), 2, 2, sharex=True)
         axes = axes.ravel()
         styles = ("-", "--", ":")
         for j, ax in enumerate(axes):
@@ -249,7 +254,8 @@ def _sensitivity(metric: str, label: str) -> Callable[[dict[str, Any]], Figure]:
                             mfc="none" if hollow else plots.controller_color(name), mew=1.2, lw=0.9, label=lab)
             unit = _metric_unit(metric, j)
             ax.set_ylabel(f"{label} [{unit if unit != '-' else '-'}]", fontsize=LABEL_PT)
-            ax.set_xlabel("control_dt [s]", fontsize=LABEL_PT)
+            if j >= 2:
+                ax.set_xlabel("control_dt [s]", fontsize=LABEL_PT)
             ax.set_title(f"joint {j + 1} ({JOINT_NAMES[j]})", fontsize=TITLE_PT, loc="right")
             ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # marks at the sampled 2e-5, 5e-5, ...
             ax.xaxis.set_minor_formatter(NullFormatter())
@@ -390,6 +396,8 @@ def figure_tasks(state: FigureState, *, thesis_case: str, compare_cases: tuple[s
                 extra = (" The desired-vs-actual tracking figures are not redrawn: the largest error is " +
                          ", ".join(f"{JOINT_NAMES[j]} {fmt_number(e[j], 2)} {JOINT_UNITS[j]}" for j in range(4)) +
                          ", far below a line width at the scale of the motion.")
+            if name == "SMC":
+                extra += BAND_NOTE
             tasks.append(FigureTask(f"thesis_{name}_{kind}", _thesis_kind(name, kind),
                                     f"{name}, {_KIND_WORDS[kind]} (thesis Figs. {THESIS_FIGURES[name][kind]}); "
                                     f"case ({thesis_case}): {run.case.label()}.{extra}", "thesis", layout="thesis"))
@@ -400,7 +408,7 @@ def figure_tasks(state: FigureState, *, thesis_case: str, compare_cases: tuple[s
                 continue
             for sig in signals:
                 what = {"e": "|e| (log scale)", "u": "u"}[sig]
-                note = _torque_note(state, case, start) if sig == "u" else ""
+                note = _torque_note(state, case, start) + BAND_NOTE if sig == "u" else ""
                 names = sorted((r.controller for r in some), key=lambda n: plots.CONTROLLER_ORDER.get(n, 99))
                 tasks.append(FigureTask(f"compare_{case}_{start}_{sig}", _compare(case, start, sig),
                                         f"{what} of {', '.join(names)}; case ({case}): {some[0].case.label()}.{note}",
@@ -489,11 +497,12 @@ def _work(chunk: list[tuple[str, Any]], folder: str, fmt: str) -> list[tuple[str
     to write; each finished item is also put on the inherited progress queue, if any."""
     queue = _STATE.get("queue")
     out = []
-    for kind, arg in chunk:
-        res = _render(arg, folder, fmt) if kind == "fig" else _save_run(arg)
-        out.append((kind, res))
-        if queue is not None:
-            queue.put((kind, res))
+    with paused_gc():
+        for kind, arg in chunk:
+            res = _render(arg, folder, fmt) if kind == "fig" else _save_run(arg)
+            out.append((kind, res))
+            if queue is not None:
+                queue.put((kind, res))
     return out
 
 
