@@ -69,24 +69,28 @@ class Markup(str):
 
 
 def fmt_number(x: float, digits: int = 3, *, sci: bool = False) -> str:
-    """``x`` with ``digits`` significant digits ("432", "0.0049", "1.5e-7", "3.9e5"; with ``sci``,
-    always a power of ten: "4.9e-3"); "n/a" when not finite."""
+    """``x`` with ``digits`` significant digits: "432", "0.0185", "1700", and a power of ten below
+    0.01 or from 1e4 ("4.86e-3", "1e-5", "3.9e5"; never "1e+02" or "2.3e-07"). ``sci``: always a
+    power of ten, keeping the trailing zeros of the mantissa ("2.0e-5"). "n/a" when not finite."""
     x = float(x)
     if x != x:
         return "n/a"
     if x in (float("inf"), float("-inf")):
         return "inf" if x > 0 else "-inf"
-    if 10 ** digits <= abs(x) < 1e4 and not sci:  # 1700, not 1.7e+03
-        return f"{x:.0f}"
-    if 0 < abs(x) < 1e-2:  # 4.86e-3, not 0.00486: small values read alike in a column
-        sci = True
-    text = f"{x:.{digits - 1}e}" if sci and x != 0 else f"{x:.{digits}g}"
-    if "e" in text and not sci and 1 <= abs(float(text)) < 1e4:  # 99.96 to 2 digits: "100", not "1e+02"
-        return f"{float(text):.0f}"
-    if "e" in text:  # 2.3e-7 and 3.9e5, not 2.3e-07 and 3.9e+05
-        mant, exp = text.split("e")
-        text = f"{mant}e{int(exp)}"
-    return text
+    if x == 0:
+        return "0"
+    if not sci:
+        text = f"{x:.{digits}g}"
+        if "e" in text and 1 <= abs(float(text)) < 1e4:  # 99.96 to 2 digits: "100", not "1e+02"
+            return f"{float(text):.0f}"
+        if 10 ** digits <= abs(x) < 1e4:  # 1700, not 1.7e+03
+            return f"{x:.0f}"
+        if abs(x) >= 1e-2 and "e" not in text:
+            return text
+    mant, exp = f"{x:.{digits - 1}e}".split("e")
+    if not sci and "." in mant:
+        mant = mant.rstrip("0").rstrip(".")
+    return f"{mant}e{int(exp)}"
 
 
 def fmt_percent(fraction: float, digits: int = 3) -> str:

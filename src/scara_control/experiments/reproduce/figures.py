@@ -335,9 +335,28 @@ def _gravity(pairs: tuple[tuple[str, str], ...]) -> Callable[[dict[str, Any]], F
 
 def _membership(index: int) -> Callable[[dict[str, Any]], Figure]:
     def build(st: dict[str, Any]) -> Figure:
-        from scara_control.control.fuzzy import plot_membership_functions
+        from scara_control.control.fuzzy import LABELS, plot_membership_functions
 
         fig = plot_membership_functions(st["state"].scheduler, combined=True, gain_curves=index == 1)[index]
+        if index == 0:  # the fuzzy sets in greys: the report's colours belong to the controllers
+            shades = dict(zip(LABELS, ("0.0", "0.25", "0.45", "0.62", "0.78"), strict=True))
+            styles = dict(zip(LABELS, ("-", "--", "-", "--", "-"), strict=True))
+            for ax in fig.axes:
+                for line in ax.lines:
+                    if line.get_label() in shades:
+                        line.set_color(shades[line.get_label()])
+                        line.set_linestyle(styles[line.get_label()])
+            spare = [ax for ax in fig.axes if not ax.get_visible()]
+            shown = [ax for ax in fig.axes if ax.get_visible()]
+            if spare and shown:  # the legend in the empty panel, where it covers no curve
+                handles, labels = shown[0].get_legend_handles_labels()
+                if shown[0].get_legend() is not None:
+                    shown[0].get_legend().remove()
+                fig.set_layout_engine(None)
+                plots.fixed_layout(fig, **{**LAYOUT, "hspace": 0.5, "wspace": 0.35, "top": 0.6})
+                box = spare[0].get_position()
+                middle = (box.x0 + box.width / 2, box.y0 + box.height / 2)
+                fig.legend(handles, labels, loc="center", bbox_to_anchor=middle, title="fuzzy sets", fontsize=9)
         if index == 1:  # both curves are FSMC's (two defuzzifiers): FSMC's colour, the style tells them apart
             for ax in fig.axes:
                 for line in ax.lines:
