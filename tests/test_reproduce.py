@@ -64,10 +64,10 @@ def test_reproduce_writes_report_tables_and_figures(report_dir):
     assert {"controller_model", "gravity", "perturbations", "start", "case"} <= set(rows[0])
     # 6 cases x 2 starts x 3 controllers x every metric x 4 joints
     assert len(rows) == len(CASE_MATRIX) * 2 * 3 * len(METRIC_NAMES) * 4
-    # --save-runs main (the default): the runs of the cases drawn in the comparison figures, both starts
+    # --save-runs main (the default): the on-reference runs of the cases drawn in the comparison figures
     shown = [s.key for s in CASE_MATRIX if s.role == "claims" and s.figures]
     assert sorted(p.name for p in (report_dir / "runs").glob("*.npz")) == sorted(
-        f"{k}_{start}_{c}.npz" for k in shown for start in STARTS for c in ("SMC", "SMC-exp", "FSMC"))
+        f"{k}_{ON_REF}_{c}.npz" for k in shown for c in ("SMC", "SMC-exp", "FSMC"))
     sens = _csv(report_dir / "sensitivity.csv")
     n_sens = sum(s.sensitivity for s in CASE_MATRIX)
     assert len(sens) == n_sens * 3 * 7 * 6 * 4

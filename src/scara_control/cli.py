@@ -77,8 +77,8 @@ def add_reproduce_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--t-final", type=_positive_float, default=None, metavar="SECONDS",
                    help="shorten every run (quick check; default: the thesis's 4 s)")
     p.add_argument("--save-runs", choices=("all", "main", "none"), default="main",
-                   help="runs/*.npz to write: every run of the case matrix, those of the cases in the comparison "
-                        "figures (default), or none")
+                   help="runs/*.npz to write: every run of the case matrix, the on-reference runs of the cases "
+                        "in the comparison figures (default), or none")
     p.set_defaults(func=cmd_reproduce)
     return p
 

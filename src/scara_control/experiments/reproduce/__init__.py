@@ -61,9 +61,10 @@ in the motion, and the switching that makes sign-SMC's TV grow as 1/control_dt i
 first step. The finest periods cost 10x and 5x a nominal run, so the sweep does not repeat the
 2 s at rest that the main runs already cover (docs/choices.md)."""
 SAVE_RUNS = ("all", "main", "none")
-"""``runs/*.npz`` written: every run of the case matrix, only those of the cases with comparison
-figures (the claims cases (a), (b), (u): what a reader re-plots with ``scara plot``/``compare``),
-or none."""
+"""``runs/*.npz`` written: every run of the case matrix (36, about 165 MB); the on-reference runs of
+the cases with comparison figures (``main``: the claims cases (a), (b), (u), 9 runs, about 41 MB:
+the thesis's figures, the real robot, the uncertainty scenario, for ``scara plot``/``compare``);
+or none. Every metric of every run is in metrics.csv either way."""
 
 
 @dataclass
@@ -276,7 +277,7 @@ def reproduce(
         compare = tuple(s.key for s in specs if s.role == "claims" and s.figures)
         tasks = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
         saves = {k: rundir / (run_name(*k).replace("/", "_") + ".npz") for k in main
-                 if save_runs == "all" or (save_runs == "main" and k[0] in compare)}
+                 if save_runs == "all" or (save_runs == "main" and k[0] in compare and k[1] == ON_REF)}
         progress.add(len(tasks) + len(saves))
         figs = F.render_all(state, tasks, figdir, fmt, thesis_case=thesis_case, saves=saves, workers=workers,
                             on_done=lambda name: progress.step(name))
