@@ -12,9 +12,10 @@ on a second reference; computes the metrics, evaluates the claims
 ``.npz`` result per run: by default those of the cases drawn in the comparison figures,
 :data:`SAVE_RUNS`).
 
-Where the time goes (docs/performance.md): the metrics-only runs (the control-period sweep, the
-variants) go to two forked worker processes while this process runs the case matrix, whose whole
-series it keeps for the figures and ``runs/``; the figures are then drawn in two forked workers.
+Where the time goes: the metrics-only runs (the control-period sweep, the variants) go to two
+forked worker processes while this process runs the case matrix, whose whole series it keeps for
+the figures and ``runs/`` (written while the workers finish); the figures are then drawn in two
+forked workers.
 """
 
 from __future__ import annotations
@@ -203,7 +204,12 @@ def reproduce(
                            for i in range(len(exp.controllers))]
     timings["build"] = time.perf_counter() - t0
 
-    progress = _Progress(quiet, len(local) + len(remote) + 4)
+    compare = tuple(s.key for s in specs if s.role == "claims" and s.figures)
+    saves = {(key, start, exp.controllers[i].name): rundir / (run_name(key, start, exp.controllers[i].name)
+                                                                .replace("/", "_") + ".npz")
+             for (key, start), exp in exps.items() for i in range(len(exp.controllers))
+             if save_runs == "all" or (save_runs == "main" and key in compare and start == ON_REF)}
+    progress = _Progress(quiet, len(local) + len(remote) + len(saves) + 4)
     try:
         # -------------------------------------------------------------- simulate
         t1, c1 = time.perf_counter(), _cpu()
@@ -220,6 +226,13 @@ def reproduce(
             by_name = {c.name: c for c in ref_exp.controllers}
             decay = {law: law_decades(by_name[law]) for law in ("FSMC", "SMC") if law in by_name}
             progress.step("reaching laws: approach to s = 0")
+            # while the workers finish: runs/*.npz (deflate, ~0.15 s of CPU per 4 s run)
+            t_save = time.perf_counter()
+            kept = {(r.tag[1], r.tag[2], r.controller): r for r in results}
+            for k, path in saves.items():
+                kept[k].result.save(path)
+                progress.step(f"runs/{path.name}")
+            timings["runs"] = time.perf_counter() - t_save
             results += pool.results()
         main: dict[tuple[str, str, str], Run] = {}
         sens: dict[str, dict[str, list[tuple[float, Metrics]]]] = {}
@@ -274,12 +287,9 @@ def reproduce(
         state = F.FigureState(runs=main, labels=labels, sensitivity={k: sens[k] for k in claim_keys if k in sens},
                               scheduler=getattr(fsmc, "scheduler", None))
         thesis_case = claim_keys[0]
-        compare = tuple(s.key for s in specs if s.role == "claims" and s.figures)
         tasks = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
-        saves = {k: rundir / (run_name(*k).replace("/", "_") + ".npz") for k in main
-                 if save_runs == "all" or (save_runs == "main" and k[0] in compare and k[1] == ON_REF)}
-        progress.add(len(tasks) + len(saves))
-        figs = F.render_all(state, tasks, figdir, fmt, thesis_case=thesis_case, saves=saves, workers=workers,
+        progress.add(len(tasks))
+        figs = F.render_all(state, tasks, figdir, fmt, thesis_case=thesis_case, workers=workers,
                             on_done=lambda name: progress.step(name))
         timings["figures"] = time.perf_counter() - t3
         timings["figures_cpu"] = _cpu() - c3

@@ -10,8 +10,7 @@ Speed. Most of matplotlib's time goes into building axes and their ticks, not in
 (decimated) lines. Figures of one layout (the six thesis figures, the nine comparisons, the three
 period sweeps) therefore reuse one :class:`~matplotlib.figure.Figure` per worker process
 (:func:`layout`): its lines, bands and labels are removed and the next figure's drawn on the same
-axes, so that the axes, their tick objects and fonts are built once. The workers also write
-``runs/*.npz`` beside the figures.
+axes, so that the axes, their tick objects and fonts are built once.
 """
 
 from __future__ import annotations
@@ -477,51 +476,44 @@ def _render(i: int, folder: str, fmt: str) -> tuple[int, Path, float]:
     return i, save_figure(fig, Path(folder) / task.name, fmt), float(fig.get_size_inches()[0])
 
 
-def _save_run(key: tuple) -> tuple:
-    st = _STATE["current"]
-    st.runs[key].result.save(st.saves[key])  # type: ignore[attr-defined]
-    return key
-
-
 _WEIGHT = {"thesis": 1.3, "sensitivity": 1.3}
 """Relative drawing cost of a figure by layout (8 axes, or log-log with markers), 1 otherwise."""
 
 
-def _chunk(items: list[tuple[str, Any, str, float]], n: int) -> list[list[tuple[str, Any]]]:
-    """Split ``(kind, arg, group, cost)`` items into ``n`` lists of about equal cost, keeping each
+def _chunk(items: list[tuple[int, str, float]], n: int) -> list[list[int]]:
+    """Split ``(task index, group, cost)`` items into ``n`` lists of about equal cost, keeping each
     group (a figure layout) in one list where the balance allows: whole groups, largest first, go
     to the lightest list."""
-    groups: dict[str, list[tuple[str, Any, str, float]]] = {}
+    groups: dict[str, list[tuple[int, str, float]]] = {}
     for it in items:
-        groups.setdefault(it[2], []).append(it)
-    chunks: list[list[tuple[str, Any]]] = [[] for _ in range(n)]
+        groups.setdefault(it[1], []).append(it)
+    chunks: list[list[int]] = [[] for _ in range(n)]
     load = [0.0] * n
-    share = sum(x[3] for x in items) / n
-    for g in sorted(groups.values(), key=lambda g: -sum(x[3] for x in g)):
-        total = sum(x[3] for x in g)
+    share = sum(x[2] for x in items) / n
+    for g in sorted(groups.values(), key=lambda g: -sum(x[2] for x in g)):
+        total = sum(x[2] for x in g)
         k = load.index(min(load))
         if load[k] + total > share * 1.15 and len(g) > 1:  # would unbalance the lists: deal it out
             for it in g:
                 k = load.index(min(load))
-                chunks[k].append(it[:2])
-                load[k] += it[3]
+                chunks[k].append(it[0])
+                load[k] += it[2]
             continue
-        chunks[k] += [it[:2] for it in g]
+        chunks[k] += [it[0] for it in g]
         load[k] += total
     return [c for c in chunks if c]
 
 
-def _work(chunk: list[tuple[str, Any]], folder: str, fmt: str) -> list[tuple[str, Any]]:
-    """One worker's share: figures (drawn layout by layout, reusing each layout's figure) and runs
-    to write; each finished item is also put on the inherited progress queue, if any."""
+def _work(chunk: list[int], folder: str, fmt: str) -> list[tuple[int, Path, float]]:
+    """One worker's share of the figures, drawn layout by layout (each layout on one reused
+    figure); each finished figure is also put on the inherited progress queue, if any."""
     queue = _STATE.get("queue")
     out = []
     with paused_gc():
-        for kind, arg in chunk:
-            res = _render(arg, folder, fmt) if kind == "fig" else _save_run(arg)
-            out.append((kind, res))
+        for i in chunk:
+            out.append(_render(i, folder, fmt))
             if queue is not None:
-                queue.put((kind, res))
+                queue.put(out[-1])
     return out
 
 
@@ -542,34 +534,27 @@ def warm_matplotlib() -> None:
 
 
 def render_all(state: FigureState, tasks: list[FigureTask], folder: Path, fmt: str, *, thesis_case: str,
-               on_done: Callable[[str], None] | None = None, workers: int = 2,
-               saves: dict[tuple, Path] | None = None) -> dict[str, list[FigureRef]]:
-    """Render every task into ``folder`` and write the runs of ``saves`` (run key -> .npz path),
-    in ``workers`` forked processes where the platform forks, else in this process, calling
-    ``on_done(what)`` per figure and per file; the figure refs by section, in report order.
+               on_done: Callable[[str], None] | None = None, workers: int = 2) -> dict[str, list[FigureRef]]:
+    """Render every task into ``folder``, in ``workers`` forked processes where the platform forks,
+    else in this process, calling ``on_done(what)`` per figure; the figure refs by section, in
+    report order.
 
     Each worker gets whole layouts where the balance allows (:func:`_chunk`), so that it draws
     the figures of a layout on one figure (:func:`layout`)."""
     state.tasks = tasks  # type: ignore[attr-defined]
     state.thesis_case = thesis_case  # type: ignore[attr-defined]
-    state.saves = dict(saves or {})  # type: ignore[attr-defined]
     _STATE["current"] = state
     paths: dict[int, Path] = {}
     widths: dict[int, float] = {}
-    items = [("fig", i, t.layout or t.name, _WEIGHT.get(t.layout, 1.0)) for i, t in enumerate(tasks)]
-    items += [("run", k, f"run {k}", 0.6) for k in state.saves]  # type: ignore[attr-defined]
 
-    def done(kind: str, res: Any) -> None:
-        if kind == "fig":
-            i, paths[i], widths[i] = res
-            what = f"figure {tasks[i].name}"
-        else:
-            what = f"runs/{state.saves[res].name}"  # type: ignore[attr-defined]
+    def done(i: int, path: Path, width: float) -> None:
+        paths[i], widths[i] = path, width
         if on_done:
-            on_done(what)
+            on_done(f"figure {tasks[i].name}")
 
     try:
-        chunks = _chunk(items, max(1, workers))
+        chunks = _chunk([(i, t.layout or t.name, _WEIGHT.get(t.layout, 1.0)) for i, t in enumerate(tasks)],
+                        max(1, workers))
         if workers > 1 and can_fork() and len(chunks) > 1:
             warm_matplotlib()
             queue = _STATE["queue"] = mp.get_context("fork").SimpleQueue()  # inherited by the workers
@@ -586,8 +571,8 @@ def render_all(state: FigureState, tasks: list[FigureTask], folder: Path, fmt: s
                     f.result()  # a worker's exception surfaces here
         else:
             for c in chunks:
-                for kind, res in _work(c, str(folder), fmt):
-                    done(kind, res)
+                for res in _work(c, str(folder), fmt):
+                    done(*res)
     finally:
         _STATE.clear()
     out: dict[str, list[FigureRef]] = {}

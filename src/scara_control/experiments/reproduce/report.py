@@ -505,7 +505,8 @@ def build_report(*, verdicts, alt_verdicts, main, sens, specs, exps, labels, dec
         "claims.json" + (f", runs/*.npz ({saved} runs: <code>scara reproduce --save-runs all</code> writes every run "
                          "of the case matrix)" if saved else " (no runs/*.npz: --save-runs none)") +
         f". Time (wall, CPU of this process and its workers): build {timings.get('build', 0):.1f} s, simulations "
-        f"{timings.get('simulate', 0):.1f} s ({timings.get('simulate_cpu', 0):.1f} s CPU), tables "
-        f"{timings.get('tables', 0):.1f} s, figures and runs/ {timings.get('figures', 0):.1f} s "
+        f"{timings.get('simulate', 0):.1f} s ({timings.get('simulate_cpu', 0):.1f} s CPU; of which "
+        f"{timings.get('runs', 0):.1f} s writing runs/ while the workers finish), tables "
+        f"{timings.get('tables', 0):.1f} s, figures {timings.get('figures', 0):.1f} s "
         f"({timings.get('figures_cpu', 0):.1f} s CPU), on {os.cpu_count()} CPUs.", raw=True)
     return rep
