@@ -228,9 +228,9 @@ def test_the_abstract_is_computed_from_verdicts_and_metrics():
     assert not any(c.key in s1 for c in CLAIMS)  # titles, never keys
     # FSMC's max |e| per joint group against 1e-5 rad / 1e-4 m: case (b) revolute 4.2e-4 rad is
     # log10(4.2e-4 / 1e-5) = 1.62 decades worse; quill 1.4e-2 m is log10(140) = 2.15 decades worse
-    assert "on the real robot (b) 4.2e-4 rad on the revolute joints (1.6 decades worse)" in s2
+    assert "on the real robot (b), 4.2e-4 rad on the revolute joints (1.6 decades worse)" in s2
     assert "1.4e-2 m on the quill (2.1 decades worse)" in s2
-    assert "(a) 2.3e-7 rad on the revolute joints (1.6 decades better)" in s2  # log10(2.3e-7 / 1e-5) = -1.64
+    assert "(a), 2.3e-7 rad on the revolute joints (1.6 decades better)" in s2  # log10(2.3e-7 / 1e-5) = -1.64
     # nominal cases found from the objects: (a) and (c); the others are under uncertainty
     assert "In the nominal cases (a) and (c)" in s3 and "under model error or disturbance (b) and (u)" in s3
     assert "the switching term gives up to 30 % of |u|" in s3 and "k_fuz varies by up to 50 %" in s3
@@ -239,7 +239,7 @@ def test_the_abstract_is_computed_from_verdicts_and_metrics():
 
     # a metric moved: case (b)'s FSMC within half a decade of the claim -> "as claimed"
     _, s2b, _ = abstract(*_abstract_inputs(fsmc_b_e=(2e-5, 2e-5, 2e-4, 2e-5)))[0]
-    assert "on the real robot (b) 2.0e-5 rad on the revolute joints (as claimed)" in s2b
+    assert "on the real robot (b), 2.0e-5 rad on the revolute joints (as claimed)" in s2b
     # a verdict moved: FSMC's torque chatters -> "removes chattering" no longer holds in every case
     s1c = abstract(*_abstract_inputs(fsmc_hf=0.9))[0][0]
 

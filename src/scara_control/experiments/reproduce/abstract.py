@@ -48,6 +48,10 @@ __all__ = ["abstract", "abstract_html", "is_nominal", "verdict_sentence", "accur
 
 QUILL = (2,)
 
+_COUNT_VERB = {HOLDS: ("holds", "hold"), HOLDS_IN_PART: ("holds in part", "hold in part"),
+               FAILS: ("does not hold", "do not hold"), CONTRADICTED: ("is contradicted", "are contradicted"),
+               NOT_TESTABLE: ("is not testable", "are not testable")}
+
 _VERB = {HOLDS: ("holds in every case", "hold in every case"), HOLDS_IN_PART: ("holds in part", "hold in part"),
          FAILS: ("does not hold", "do not hold"), CONTRADICTED: ("is contradicted", "are contradicted"),
          NOT_TESTABLE: ("is not testable", "are not testable")}
@@ -126,12 +130,12 @@ def accuracy_sentence(main: Mapping[tuple[str, str, str], Any], claim_keys: Sequ
             x, j = _group_max(e, joints)
             words = _decades_words(x, FSMC_ORDERS[j])
             groups.append(f"{fmt_number(x, 2, sci=True)} {JOINT_UNITS[j]} on the {name} ({words})")
-        parts.append(f"{_plant_words(case)} ({key}) {_join(groups)}")
+        parts.append(f"{_plant_words(case)} ({key}), {_join(groups)}")
     if not parts:
         return ""
     claimed = _join([f"1e{FSMC_ORDERS[j]:g} {JOINT_UNITS[j]}" for j in (REVOLUTE[0], QUILL[0])])
     return (f"Against the claimed accuracy (FSMC's errors of order {claimed}), FSMC's largest error from the "
-            f"on-reference start is, {_join(parts)}.")
+            f"on-reference start is, {'; '.join(parts)}.")
 
 
 def _fsmc_vs_smc(main: Mapping[tuple[str, str, str], Any], keys: Sequence[str]) -> tuple[int, int, int]:
@@ -213,7 +217,8 @@ def detail_paragraph(verdicts: Sequence[tuple[Any, Any]], short: Mapping[str, st
             st = v.per_case().get(key)
             if st:
                 counts[st] += 1
-        parts.append(f"({key}) {short[key]}: " + ", ".join(f"{k} {w}" for w, k in counts.items() if k))
+        parts.append(f"({key}) {short[key]}: " + ", ".join(f"{k} {_COUNT_VERB[w][k != 1]}" for w, k in counts.items()
+                                                            if k))
     n_run = sum(any(o.case in claim_keys for o in v.outcomes) for _, v in verdicts)
     text = f"Per case (the {n_run} claims checked on runs): " + "; ".join(parts) + "."
     better = [(c, o) for c, v in verdicts for o in v.outcomes if o.result == BETTER]
