@@ -118,3 +118,21 @@ def test_torque_caption_explains_when_two_curves_coincide(state):
         assert "SMC-exp's torque lies under FSMC's" in caption
     else:
         assert "lies under" not in caption
+
+
+def test_a_decimated_chattering_line_is_its_mean_not_its_band_centre():
+    """A +-1 switching with 80 % duty cycle (4 of every 5 samples at +1): its equivalent control is
+    0.6 (= 0.8 - 0.2); the min-max band is [-1, 1], whose centre 0 would hide it."""
+    from matplotlib.figure import Figure
+
+    from scara_control.analysis.plots import MAX_POINTS, _line
+
+    n = 50 * MAX_POINTS
+    t = np.arange(n) * 1e-4
+    y = np.where(np.arange(n) % 5 == 4, -1.0, 1.0)
+    ax = Figure().add_subplot()
+    _line(ax, t, y)
+    (line,) = ax.get_lines()
+    np.testing.assert_allclose(line.get_ydata(), 0.6, atol=1e-12)
+    band = ax.collections[0].get_paths()[0].vertices[:, 1]
+    assert band.min() == -1.0 and band.max() == 1.0

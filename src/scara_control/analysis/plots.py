@@ -56,9 +56,10 @@ _FORCE = FORCE_UNITS
 
 MAX_POINTS = 2000
 """Lines with more samples are drawn decimated over ``MAX_POINTS // 2`` bins: each bin's min-max
-band filled in the line's colour, and the band's centre as the line (for a smooth signal the two
-coincide with it; for a chattering torque the band is the chattering and its centre the equivalent
-control). A torque of 40 000 samples otherwise dominates rendering time and the size of an SVG."""
+band filled in the line's colour, and the bin's mean as the line (for a smooth signal both coincide
+with it; for a chattering torque the band is the chattering and the mean its average over the bin,
+the equivalent control - the min-max centre would sit at 0 for a +-Q switching of any duty cycle).
+A torque of 40 000 samples otherwise dominates rendering time and the size of an SVG."""
 
 
 def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -85,16 +86,17 @@ LOG_FLOOR = 1e-15
 
 
 def _bins(t: np.ndarray, y: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per bin of ``ceil(n / bins)`` samples: its first time, middle sample, min and max."""
+    """Per bin of ``ceil(n / bins)`` samples: its first time, mean, min and max (NaN samples, such as
+    the padding of the last bin, are left out)."""
     n = t.shape[0]
     k = -(-n // bins)
     pad = bins * k - n
-    Y = np.concatenate([y, np.full(pad, y[-1])]).reshape(bins, k)
+    Y = np.concatenate([y, np.full(pad, np.nan)]).reshape(bins, k)
     T = np.concatenate([t, np.full(pad, t[-1])]).reshape(bins, k)
     with np.errstate(invalid="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN bins (a diverged run's tail)
-        lo, hi = np.nanmin(Y, axis=1), np.nanmax(Y, axis=1)
-    return T[:, 0], Y[:, k // 2], lo, hi
+        lo, hi, mean = np.nanmin(Y, axis=1), np.nanmax(Y, axis=1), np.nanmean(Y, axis=1)
+    return T[:, 0], mean, lo, hi
 
 
 def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, log: bool = False, **kw: Any) -> None:
@@ -114,8 +116,8 @@ def _line(ax: Any, t: np.ndarray, y: np.ndarray, *args: Any, log: bool = False, 
     if n <= MAX_POINTS:
         ax.plot(t, y, *args, **kw)
         return
-    tb, _, lo, hi = _bins(t, y, MAX_POINTS // 2)
-    (line,) = ax.plot(tb, 0.5 * (lo + hi), *args, **kw)
+    tb, mean, lo, hi = _bins(t, y, MAX_POINTS // 2)
+    (line,) = ax.plot(tb, mean, *args, **kw)
     # fill_between's collection draws ~1.5x faster than an equivalent Polygon patch (measured)
     ax.fill_between(tb, lo, hi, color=line.get_color(), alpha=0.45, lw=0)
 

@@ -50,7 +50,7 @@ caption gives the largest error)."""
 TORQUE_OVERLAP_REL = 0.02
 """Two torque curves closer than 2 % of the peak coincide at figure resolution."""
 BAND_NOTE = (" A signal that oscillates faster than the figure resolves (sign-SMC's chattering) is drawn as its "
-             "min-max band, shaded, with the band's middle as its line.")
+             "min-max band, shaded, with its mean over each bin (the equivalent control) as its line.")
 
 
 @dataclass(frozen=True)
