@@ -15,6 +15,7 @@ from scara_control.metrics import (
     table_to_csv,
     table_to_markdown,
 )
+from scara_control.metrics.streaming import welch_psd
 from scara_control.sim.result import Result
 
 
@@ -110,6 +111,20 @@ def test_hf_power_fraction_of_two_tones():
     assert f[1] < 1e-3
     assert f[2] == pytest.approx(1.0, abs=1e-3)
     assert math.isnan(f[3])
+
+
+@pytest.mark.parametrize("n, nperseg", [(40001, 32768), (1001, 1000), (5000, 512), (101, 17), (16, 16)])
+def test_welch_psd_equals_scipy_welch(n, nperseg):
+    """Our numpy Welch (kept to avoid importing scipy.signal on every run) against scipy's, with
+    even and odd segment lengths, one and many segments."""
+    from scipy.signal import welch
+
+    rng = np.random.default_rng(n)
+    u = rng.standard_normal((n, 3)).cumsum(axis=0) + np.sin(0.3 * np.arange(n))[:, None]
+    f_ref, p_ref = welch(u, fs=1e4, nperseg=nperseg, axis=0, detrend="constant")
+    f, p = welch_psd(u, 1e4, nperseg)
+    np.testing.assert_array_equal(f, f_ref)
+    np.testing.assert_allclose(p, p_ref, rtol=1e-10, atol=1e-13 * np.abs(p_ref).max())
 
 
 def test_metrics_without_sliding_variable_are_nan_for_s_metrics():

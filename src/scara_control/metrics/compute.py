@@ -2,7 +2,8 @@
 
 All but one metric come from the streaming kernels in :mod:`scara_control.metrics.streaming` (the
 same code the simulators run inside their loop). The exception is the high-frequency power
-fraction of the torque, which needs the whole series (Welch's method, :func:`scipy.signal.welch`).
+fraction of the torque, which needs the whole series (Welch's method,
+:func:`~scara_control.metrics.streaming.welch_psd`).
 """
 
 from __future__ import annotations

@@ -206,12 +206,43 @@ def hf_power_fraction(u: np.ndarray, fs: float, cutoff: float, nperseg: int | No
     in the first bins at fast sampling.
     The one metric that needs the whole series (not a streaming kernel).
     """
-    from scipy.signal import welch
-
     u = np.asarray(u, dtype=float)
     out = np.full(u.shape[1], np.nan)
     if u.shape[0] < 16:
         return out
+    if nperseg is None:
+        nperseg = min(u.shape[0], 1 << max(4, math.ceil(math.log2(fs * 100.0 / cutoff))))
+    f, P = welch_psd(u, fs, nperseg)
+    total = P.sum(axis=0)
+    hi = P[f > cutoff].sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[:] = np.where(total > 0, hi / total, np.nan)
+    return out
+
+
+def welch_psd(u: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided power spectral density of each column of ``u`` by Welch's method, as
+    :func:`scipy.signal.welch` with its defaults (periodic Hann window, 50 % overlap, the mean of
+    each segment removed, density scaling): frequencies ``f`` and ``P`` of shape
+    ``(nperseg // 2 + 1, columns)``.
+
+    Written with :mod:`numpy.fft` because importing :mod:`scipy.signal` costs ~0.7 s, more than a
+    short simulation; tests/test_metrics.py checks it against scipy.
+    """
+    n = u.shape[0]
+    step = nperseg - nperseg // 2
+    win = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(nperseg) / nperseg)
+    P = np.zeros((nperseg // 2 + 1, u.shape[1]))
+    n_seg = (n - nperseg) // step + 1
+    for k in range(n_seg):  # one segment at a time: memory stays one segment, however long the run
+        seg = u[k * step:k * step + nperseg]
+        X = np.fft.rfft((seg - seg.mean(axis=0)) * win[:, None], axis=0)
+        P += X.real**2 + X.imag**2
+    P /= n_seg * fs * float(win @ win)
+    P[1:] *= 2.0  # one-sided: every bin but DC (and Nyquist, for an even length) counted twice
+    if nperseg % 2 == 0:
+        P[-1] /= 2.0
+    return np.fft.rfftfreq(nperseg, 1.0 / fs), P
     if nperseg is None:
         nperseg = min(u.shape[0], 1 << max(4, math.ceil(math.log2(fs * 100.0 / cutoff))))
     f, P = welch(u, fs=fs, nperseg=nperseg, axis=0, detrend="constant")
