@@ -19,6 +19,7 @@ from scara_control.control.fuzzy import (
     packed_gain,
     packed_normalized_gain,
     plot_membership_functions,
+    wavg_uniform,
 )
 
 DEFUZZIFIERS = ("weighted-average", "centroid")
@@ -217,6 +218,10 @@ def test_gain_within_bounds_and_equal_to_scalar_kernels(base, request, rng):
         for j in range(4):
             if p.mode == CENTROID:
                 ref = fuzzy_gain_centroid(s[i, j], p.centers[j], p.sigmas[j], p.out_grid, p.out_mf_by_rule)
+            elif p.uniform:
+                ref = wavg_uniform(s[i, j], p.recurrence[j], p.peaks_by_rule)
+                # the one-exp path against eq. 4.10 evaluated with five exps (convex weights: absolute)
+                assert abs(ref - fuzzy_gain_wavg(s[i, j], p.centers[j], p.sigmas[j], p.peaks_by_rule)) <= 1e-14
             else:
                 ref = fuzzy_gain_wavg(s[i, j], p.centers[j], p.sigmas[j], p.peaks_by_rule)
             assert kf[i, j] == ref
@@ -225,6 +230,25 @@ def test_gain_within_bounds_and_equal_to_scalar_kernels(base, request, rng):
             assert packed_normalized_gain(p, j, s[i, j]) == ref
     # A single (4,) row gives a (4,) result equal to the batch row.
     np.testing.assert_array_equal(sched.gain(s[3]), k[3])
+
+
+def test_uniform_path_equals_five_exps_densely(wavg):
+    """The recurrence (one exp per joint) for the equally spaced, equally wide default sets against
+    eq. 4.10 with an exp per rule, on a dense grid of |s| from far below to far above the centres.
+    Derivation of the bound: each scaled weight E^m g_m carries the error of exp(d z*) times |m| <= 4
+    plus 3 products, i.e. <= ~8 ulp relative; k_f is a convex combination of peaks in [0, 1], so its
+    error is below 8 * 2.2e-16 * max|peak| < 2e-15 (1e-14 with margin for the division)."""
+    p = wavg.packed()
+    assert p.uniform == 1
+    x = np.concatenate([np.linspace(0.0, 3.0, 20_001), np.geomspace(1e-12, 1e3, 2_000)])
+    for j in range(4):
+        xj = x * wavg.centers[j, -1]
+        got = np.array([wavg_uniform(v, p.recurrence[j], p.peaks_by_rule) for v in xj])
+        ref = np.array([fuzzy_gain_wavg(v, p.centers[j], p.sigmas[j], p.peaks_by_rule) for v in xj])
+        assert np.max(np.abs(got - ref)) <= 1e-14
+    # the path is only taken where it is exact to that bound: not for narrow sets (d = h / sigma > 8)
+    narrow = dataclasses.replace(wavg, sigmas=np.full((4, 5), 0.01))
+    assert narrow.packed().uniform == 0
 
 
 def test_underflow_far_beyond_every_centre(wavg, cog):

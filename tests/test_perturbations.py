@@ -142,7 +142,7 @@ def test_kernels_by_hand():
     assert out[0] == 5.0  # 4.5 + 1 = 5.5, then saturated at 5
     sens = Perturbations(sensor=SensorNoise(q_step=(0.01, 0, 0, 0))).pack()
     qm, qdm = np.empty(4), np.empty(4)
-    SK.measure(sens, np.array([0.123, 0.2, 0.3, 0.4]), np.zeros(4), qm, qdm)
+    SK.measure(sens, np.array([0.123, 0.2, 0.3, 0.4]), np.zeros(4), qm, qdm, *SK.scratch(1))
     assert qm[0] == pytest.approx(0.12) and qm[1] == 0.2
 
 
@@ -150,11 +150,12 @@ def test_noise_disturbance_has_the_stated_standard_deviation():
     """Band-limited noise: stationary std equals the amplitude (first-order low-pass of white noise)."""
     noise = Disturbance("noise", amplitude=(2.0, 0.5, 1.0, 0.1), frequency=5.0)
     pert = Perturbations(disturbance=noise, seed=11).pack()
-    SK.seed_noise(11)
+    W, mt, aux = SK.scratch(1)
+    SK.seed_noise(11, mt, aux)
     d = np.zeros(4)
     samples = np.empty((200_000, 4))
     for k in range(samples.shape[0]):
-        SK.advance_noise(pert, 1e-3, d)
+        SK.advance_noise(pert, 1e-3, d, W, mt, aux)
         samples[k] = d
     np.testing.assert_allclose(samples[20_000:].std(axis=0), [2.0, 0.5, 1.0, 0.1], rtol=0.05)
     # correlation time 1/(2 pi f): lag-one autocorrelation exp(-2 pi f Tc)

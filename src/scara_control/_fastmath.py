@@ -16,9 +16,11 @@ Methods:
 
 * ``exp(x)``: ``x = k ln2 + r``, ``|r| <= ln2/2`` (Cody-Waite, ``ln2`` split in two so that
   ``k ln2_hi`` is exact), ``e^r`` by its Taylor polynomial of degree 13 (truncation error
-  ``< 4e-18`` relative), ``2^k`` built from its exponent bits in two factors, so that results in
-  the subnormal range round once more at most. ``x > 709.78`` gives inf, ``x < -745.13`` gives 0,
-  NaN propagates.
+  ``< 4e-18`` relative), ``2^k`` built from its exponent bits (in two factors, for overflow);
+  a subnormal result is rounded once, from an integer, so that no floating-point operation
+  underflows (an underflow costs a ~150-cycle microcode assist on x86, and ``exp(-alpha/|s|)``
+  of the reaching law underflows at almost every step once ``|s|`` is small). ``x > 709.78``
+  gives inf, ``x < -745.13`` gives 0, NaN propagates.
 * ``sincos(x)``: ``x = n pi/2 + r``, ``|r| <= pi/4``, with ``pi/2`` split in three 33-bit parts
   (every product ``n p_i`` exact for ``|n| <= 2^20``, fdlibm's "medium" reduction) and a fourth,
   rounded tail, so that ``r`` keeps its relative accuracy next to the multiples of pi/2; then fdlibm's
@@ -92,34 +94,42 @@ _LOG2E = 1.4426950408889634  # 1 / ln 2
 _LN2_HI = 6.93147180369123816490e-01  # 0x3FE62E42FEE00000: ln 2 with 11 trailing zero bits
 _LN2_LO = 1.90821492927058770002e-10  # ln 2 - _LN2_HI
 _E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (1.0 / math.factorial(n) for n in range(2, 14))
+_TWO52 = 4503599627370496.0  # 2^52: v + 2^52 rounds 0 <= v < 2^52 to an integer
+_TWO52_BITS = as_int(_TWO52)
+_EXP_ZERO = -745.2  # below ln(2^-1075) = -745.1332: e^x rounds to 0
 _EXP_HI = 710.0  # above ln(DBL_MAX) = 709.78: the result is inf
 _EXP_LO = -746.0  # below ln(smallest subnormal / 2) = -745.13: the result is 0
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def exp(x):
     """``e^x`` to <= 1 ulp, inf above 709.78, 0 below -745.13, NaN for NaN (see the module)."""
+    if x < _EXP_ZERO:  # a branch in scalar code (the reaching law's common case); a select when vectorised
+        return 0.0
     xc = min(max(x, _EXP_LO), _EXP_HI)
     y = xc * _LOG2E + _SHIFT
     kf = y - _SHIFT
     k = as_int(y) - _SHIFT_BITS
     r = (xc - kf * _LN2_HI) - kf * _LN2_LO
-    p = _E13
-    p = p * r + _E12
-    p = p * r + _E11
-    p = p * r + _E10
-    p = p * r + _E9
-    p = p * r + _E8
-    p = p * r + _E7
-    p = p * r + _E6
-    p = p * r + _E5
-    p = p * r + _E4
-    p = p * r + _E3
-    p = p * r + _E2
-    p = (p * r) * r + r + 1.0
-    k1 = k >> 1  # 2^k = 2^k1 2^k2, each factor a normal number for -1076 <= k <= 1024
-    k2 = k - k1
-    res = p * as_float((k1 + 1023) << 52) * as_float((k2 + 1023) << 52)
+    # e^r = 1 + r + r^2 (c2 + c3 r + ... + c13 r^11), the bracket by Estrin's scheme (a shorter
+    # dependency chain than Horner's: the latency matters in the single-run kernel)
+    r2 = r * r
+    r4 = r2 * r2
+    b0 = (_E2 + _E3 * r) + (_E4 + _E5 * r) * r2
+    b1 = (_E6 + _E7 * r) + (_E8 + _E9 * r) * r2
+    b2 = (_E10 + _E11 * r) + (_E12 + _E13 * r) * r2
+    p = 1.0 + (r + r2 * ((b0 + b1 * r4) + b2 * (r4 * r4)))
+    # Normal results: p 2^k in two factors (2^k1 2^k2, each normal, for -1022 <= k <= 1024).
+    kn = max(k, -1022)
+    k1 = kn >> 1
+    normal = p * as_float((k1 + 1023) << 52) * as_float((kn - k1 + 1023) << 52)
+    # Subnormal results and 0 (k <= -1022, p 2^k < 2^-1022): the integer p 2^(k + 1074), rounded to
+    # nearest even by one addition, is the bit pattern. No floating-point operation underflows, so
+    # the common case exp(-alpha/|s|) = 0 costs no microcode assist for denormals.
+    m = min(max(k + 1074, -3), 52)
+    v = p * as_float((m + 1023) << 52) + _TWO52
+    tiny = as_float(as_int(v) - _TWO52_BITS)
+    res = tiny if ((k < -1022) | ((k == -1022) & (p < 1.0))) else normal
     return x if x != x else res
 
 
@@ -139,7 +149,7 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 _TINY_SIN = 1.4901161193847656e-08  # 2^-26: sin x = x and tanh x = x to double precision below it
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def sincos(x):
     """``(sin x, cos x)`` to <= 2 ulp for ``|x| <= TRIG_RANGE``; NaN beyond it and for NaN/inf."""
     y = x * _TWO_OVER_PI + _SHIFT
@@ -161,13 +171,13 @@ def sincos(x):
     return (math.nan if bad else s), (math.nan if bad else c)
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def sin(x):
     """``sin x``, see :func:`sincos`."""
     return sincos(x)[0]
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def cos(x):
     """``cos x``, see :func:`sincos`."""
     return sincos(x)[1]
@@ -179,7 +189,7 @@ _TP0, _TP1, _TP2 = -9.64399179425052238628e-1, -9.92877231001918586564e1, -1.614
 _TQ0, _TQ1, _TQ2 = 1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def tanh(x):
     """``tanh x`` to <= 2 ulp; +-1 for +-inf, NaN for NaN."""
     a = abs(x)

@@ -24,7 +24,8 @@ import numpy as np
 
 from scara_control._validation import check_vector
 from scara_control.control import _kernels as CK
-from scara_control.control.fuzzy import FuzzyGainScheduler, clamp_gain, fuzzy_gain_centroid, fuzzy_gain_wavg
+from scara_control.control import _layout as LY
+from scara_control.control.fuzzy import N_RECURRENCE, FuzzyGainScheduler, PackedFuzzy, k_fuz, packed_normalized_gain
 from scara_control.control.reaching import (
     ROW_K,
     BoundaryLayer,
@@ -32,8 +33,8 @@ from scara_control.control.reaching import (
     ExponentialSmoothed,
     ReachingLaw,
     SuperTwisting,
+    rate_of_joint,
 )
-from scara_control.control.reaching import reaching_rate as reaching_kernel
 from scara_control.control.surfaces import SlidingSurface
 from scara_control.model import _kernels as dyn_kernels
 from scara_control.model.dynamics import DynamicsModel, ThesisDynamics
@@ -93,24 +94,50 @@ class Controller(ABC):
 
 
 class ControllerPack(NamedTuple):
-    """Plain-array description of a built-in controller for the compiled kernels."""
+    """Plain-array description of built-in controllers of one law for the compiled kernels
+    (layout: :mod:`scara_control.control._layout`), passed to them whole.
+
+    The fields of :data:`PER_RUN` have one row per controller; the others are shared (they make the
+    law, :meth:`CompiledController.law_signature`): the codes and the fuzzy rule base's shape, as
+    in :class:`~scara_control.control.fuzzy.PackedFuzzy` (writable copies; zeros without one)."""
 
     codes: np.ndarray
+    """(N_CODES,) int64: law, surface, reaching law, model kind, compensation flags, defuzzifier."""
     gains: np.ndarray
+    """(n, N_CTRL_ROWS, 4): reaching-law rows, then lambda, Kp, Ki, Kd."""
     mp: np.ndarray
+    """(n, N_EXT): extended parameters of each controller's own model."""
+    fz_nk: np.ndarray
+    """(n, 3, 4): fuzzy N, K1, K2 per joint (zeros without a scheduler)."""
     fz_centers: np.ndarray
     fz_sigmas: np.ndarray
+    fz_inv_sigmas: np.ndarray
     fz_peaks: np.ndarray
     fz_grid: np.ndarray
     fz_outmf: np.ndarray
-    fz_N: np.ndarray
-    fz_K1: np.ndarray
-    fz_K2: np.ndarray
+    fz_recurrence: np.ndarray
+    fz_uniform: int
 
 
-_NO_FUZZY = (
-    np.zeros((4, 5)), np.ones((4, 5)), np.zeros(5), np.zeros(1), np.zeros((5, 1)),
-    np.zeros(4), np.zeros(4), np.zeros(4),
+PER_RUN = ("gains", "mp", "fz_nk")
+"""The fields of a :class:`ControllerPack` that have a row per controller."""
+
+
+def stack_packs(packs: list[ControllerPack]) -> ControllerPack:
+    """One pack of ``len(packs)`` rows from packs of one law (the first gives the shared fields)."""
+    return packs[0]._replace(**{f: np.ascontiguousarray(np.concatenate([getattr(p, f) for p in packs]))
+                                for f in PER_RUN})
+
+
+def pack_row(pack: ControllerPack, i: int) -> ControllerPack:
+    """Row ``i`` of ``pack``, as a pack of one row (views)."""
+    return pack._replace(**{f: getattr(pack, f)[i:i + 1] for f in PER_RUN})
+
+
+_NO_FUZZY = PackedFuzzy(
+    centers=np.zeros((4, 5)), sigmas=np.ones((4, 5)), inv_sigmas=np.ones((4, 5)), peaks_by_rule=np.zeros(5),
+    out_grid=np.zeros(1), out_mf_by_rule=np.zeros((5, 1)), recurrence=np.zeros((4, N_RECURRENCE)), N=np.zeros(4),
+    K1=np.zeros(4), K2=np.zeros(4), mode=0, uniform=0,
 )
 
 
@@ -126,33 +153,35 @@ class CompiledController(Controller):
 
     def _finish_init(self) -> None:
         codes_map, rows = self._configure()
-        codes = np.zeros(CK.N_CODES, dtype=np.int64)
-        codes[CK.C_FUZZY] = CK.FUZZY_NONE
+        codes = np.zeros(LY.N_CODES, dtype=np.int64)
+        codes[LY.C_FUZZY] = LY.FUZZY_NONE
         for key, value in codes_map.items():
             codes[key] = value
-        gains = np.zeros((CK.N_CTRL_ROWS, 4))
+        gains = np.zeros((LY.N_CTRL_ROWS, 4))
         for row, values in rows.items():
             gains[row] = values
         model = getattr(self, "model", None)
         if model is not None:
-            codes[CK.C_MODEL] = model.kind
+            codes[LY.C_MODEL] = model.kind
             mp = np.ascontiguousarray(model.params, dtype=np.float64)
         else:
             mp = np.zeros(dyn_kernels.N_EXT)
         scheduler = getattr(self, "scheduler", None)
         if scheduler is not None:
             pk = scheduler.packed()
-            codes[CK.C_FUZZY] = pk.mode
-            fz = (pk.centers, pk.sigmas, pk.peaks_by_rule, pk.out_grid, pk.out_mf_by_rule, pk.N, pk.K1, pk.K2)
+            codes[LY.C_FUZZY] = pk.mode
+            # Writable copies (one array type for every kernel call); treat them as read-only.
+            fz = PackedFuzzy(*(np.array(x) if isinstance(x, np.ndarray) else x for x in pk))
         else:
             fz = _NO_FUZZY
-        # Writable copies (one array type for every kernel call); treat them as read-only.
-        pack = ControllerPack(codes, gains, mp.copy(), *(np.array(x, dtype=np.float64) for x in fz))
+        pack = ControllerPack(codes, gains[None].copy(), mp[None].copy(), np.array([[fz.N, fz.K1, fz.K2]]),
+                              fz.centers, fz.sigmas, fz.inv_sigmas, fz.peaks_by_rule, fz.out_grid, fz.out_mf_by_rule,
+                              fz.recurrence, fz.uniform)
         object.__setattr__(self, "_pack", pack)
-        object.__setattr__(self, "_scratch", (np.empty(4), np.empty(4)))
+        object.__setattr__(self, "_fuzzy", fz)
 
     def pack(self) -> ControllerPack:
-        """The arrays the compiled kernels read (do not modify them)."""
+        """The arrays the compiled kernels read, one row (do not modify them)."""
         return self._pack  # type: ignore[attr-defined]
 
     def law_signature(self) -> tuple:
@@ -161,10 +190,10 @@ class CompiledController(Controller):
         base's shape parameters. Gains, N, K1, K2 and the model's parameters may differ. Hashable."""
         pk = self._pack  # type: ignore[attr-defined]
         return tuple(tuple(np.asarray(getattr(pk, f)).ravel().tolist())
-                     for f in ("codes", "fz_centers", "fz_sigmas", "fz_peaks", "fz_grid", "fz_outmf"))
+                     for f in ControllerPack._fields if f not in PER_RUN)
 
     def initial_state(self) -> np.ndarray:
-        return np.zeros(CK.N_STATE)
+        return np.zeros(LY.N_STATE)
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Any, state: np.ndarray) -> ControlStep:
         qr, qdr, qddr = (np.ascontiguousarray(x, dtype=np.float64) for x in ref)
@@ -174,40 +203,35 @@ class CompiledController(Controller):
             if arr.shape != (4,):
                 raise ValueError(f"{name} must have shape (4,), got {arr.shape}")
         new_state = np.array(state, dtype=np.float64, copy=True)
-        if new_state.shape != (CK.N_STATE,):
-            raise ValueError(f"state must have shape ({CK.N_STATE},), got {new_state.shape}")
+        if new_state.shape != (LY.N_STATE,):
+            raise ValueError(f"state must have shape ({LY.N_STATE},), got {new_state.shape}")
         u, s, k = np.empty(4), np.empty(4), np.empty(4)
-        a, tmp = self._scratch  # type: ignore[attr-defined]
-        CK.control_step(*self._pack, float(t), q, qd, qr, qdr, qddr, new_state, u, s, k, a, tmp)  # type: ignore[attr-defined]
-        has_s = self._pack.codes[CK.C_LAW] == CK.LAW_SMC  # type: ignore[attr-defined]
+        CK.control_step(self._pack, float(t), q, qd, qr, qdr, qddr, new_state, u, s, k,  # type: ignore[attr-defined]
+                        np.empty(LY.N_CB))
+        has_s = self._pack.codes[LY.C_LAW] == LY.LAW_SMC  # type: ignore[attr-defined]
         return ControlStep(u, new_state, s if has_s else None, k if has_s else None)
 
     def reaching_rate(self, s: float, joint: int) -> float:
         """``r(s)`` of joint ``joint`` (0..3) such that, on the controller's own model, ``s dot = -r(s)``.
 
         The reaching law with this controller's gains - for FSMC with ``k_fuz(|s|)`` and its clamp
-        to ``[K1, K2]`` (eq. 4.13); for super-twisting with ``z = 0``. Evaluated with the source of
-        the compiled kernels, interpreted (a scalar call needs no compilation). Only for laws with
-        a sliding variable (SMC family); raises ``ValueError`` otherwise.
+        to ``[K1, K2]`` (eq. 4.13); for super-twisting with ``z = 0``. The kernels of the compiled
+        controller evaluate it (:func:`~scara_control.control.fuzzy.k_fuz`,
+        :func:`~scara_control.control.reaching.reaching_rate`). Only for laws with a sliding
+        variable (SMC family); raises ``ValueError`` otherwise.
         """
         pk = self._pack  # type: ignore[attr-defined]
-        if pk.codes[CK.C_LAW] != CK.LAW_SMC:
+        if pk.codes[LY.C_LAW] != LY.LAW_SMC:
             raise ValueError(f"{self.name} has no sliding variable, hence no reaching law")
         if isinstance(joint, bool) or not isinstance(joint, int | np.integer) or not 0 <= joint < 4:
             raise ValueError(f"joint must be 0..3, got {joint!r}")
         j = int(joint)
         s = float(s)
-        mode = pk.codes[CK.C_FUZZY]
-        if mode == CK.FUZZY_NONE:
-            k = pk.gains[ROW_K, j]
+        if pk.codes[LY.C_FUZZY] == LY.FUZZY_NONE:
+            k = pk.gains[0, ROW_K, j]
         else:
-            if mode == CK.FUZZY_WAVG:
-                kf = _interpreted(fuzzy_gain_wavg)(abs(s), pk.fz_centers[j], pk.fz_sigmas[j], pk.fz_peaks)
-            else:
-                kf = _interpreted(fuzzy_gain_centroid)(abs(s), pk.fz_centers[j], pk.fz_sigmas[j], pk.fz_grid,
-                                                       pk.fz_outmf)
-            k = _interpreted(clamp_gain)(pk.fz_N[j] * kf, pk.fz_K1[j], pk.fz_K2[j])
-        return float(_interpreted(reaching_kernel)(pk.codes[CK.C_REACH], pk.gains, j, s, k, 0.0))
+            k = k_fuz(packed_normalized_gain(self._fuzzy, j, abs(s)), *pk.fz_nk[0, :, j])  # type: ignore[attr-defined]
+        return float(rate_of_joint(int(pk.codes[LY.C_REACH]), pk.gains[0], j, s, k, 0.0))
 
     def replace(self, **changes: Any) -> CompiledController:
         """A copy with some fields changed (validated again)."""
@@ -226,11 +250,6 @@ class CompiledController(Controller):
                 v = f"fuzzy scheduler, N = {tuple(float(x) for x in v.N)}, {v.defuzzifier}"
             out[f.name] = v
         return out
-
-
-def _interpreted(kernel: Any) -> Any:
-    """The Python source of a compiled kernel (for scalar calls that need no compilation)."""
-    return getattr(kernel, "py_func", kernel)
 
 
 def _thesis_model() -> DynamicsModel:
@@ -271,8 +290,8 @@ def _smc_codes(surface: SlidingSurface, reaching: ReachingLaw, gravity: bool, co
             "surface 'PI' has relative degree two with respect to the torque (s dot contains no qdd); "
             "use 'PID' or 'PD' with a reaching-law controller"
         )
-    return {CK.C_LAW: CK.LAW_SMC, CK.C_SURFACE: surface.code, CK.C_REACH: reaching.code,
-            CK.C_GRAVITY: int(gravity), CK.C_CORIOLIS: int(coriolis)}
+    return {LY.C_LAW: LY.LAW_SMC, LY.C_SURFACE: surface.code, LY.C_REACH: reaching.code,
+            LY.C_GRAVITY: int(gravity), LY.C_CORIOLIS: int(coriolis)}
 
 
 @dataclass(frozen=True)
@@ -505,8 +524,8 @@ class ComputedTorque(CompiledController):
     def _configure(self):
         object.__setattr__(self, "Kp", check_vector("Kp", self.Kp, positive=True))
         object.__setattr__(self, "Kd", check_vector("Kd", self.Kd, positive=True))
-        codes = {CK.C_LAW: CK.LAW_COMPUTED_TORQUE, CK.C_GRAVITY: int(self.gravity), CK.C_CORIOLIS: int(self.coriolis)}
-        return codes, {CK.ROW_KP: self.Kp, CK.ROW_KD: self.Kd}
+        codes = {LY.C_LAW: LY.LAW_COMPUTED_TORQUE, LY.C_GRAVITY: int(self.gravity), LY.C_CORIOLIS: int(self.coriolis)}
+        return codes, {LY.ROW_KP: self.Kp, LY.ROW_KD: self.Kd}
 
     @classmethod
     def critically_damped(cls, model: DynamicsModel, omega: float | Vec4 = 20.0, **kw: Any) -> ComputedTorque:
@@ -545,13 +564,13 @@ class PID(CompiledController):
         object.__setattr__(self, "Kp", check_vector("Kp", self.Kp, nonnegative=True))
         object.__setattr__(self, "Ki", check_vector("Ki", self.Ki, nonnegative=True))
         object.__setattr__(self, "Kd", check_vector("Kd", self.Kd, nonnegative=True))
-        codes = {CK.C_LAW: CK.LAW_PID, CK.C_GRAVITY: int(self.gravity)}
-        return codes, {CK.ROW_KP: self.Kp, CK.ROW_KI: self.Ki, CK.ROW_KD: self.Kd}
+        codes = {LY.C_LAW: LY.LAW_PID, LY.C_GRAVITY: int(self.gravity)}
+        return codes, {LY.ROW_KP: self.Kp, LY.ROW_KI: self.Ki, LY.ROW_KD: self.Kd}
 
 
 def _smc_rows(surface: SlidingSurface, law: ReachingLaw, gravity: bool, coriolis: bool):
     codes = _smc_codes(surface, law, gravity, coriolis)
     G = law.gains()
     rows = {i: tuple(G[i]) for i in range(G.shape[0])}
-    rows[CK.ROW_LAM] = surface.lam
+    rows[LY.ROW_LAM] = surface.lam
     return codes, rows

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from scara_control import _fastmath as fm
 from scara_control._jit import njit
 from scara_control._validation import as_joint_array, check_vector
 
@@ -46,9 +47,13 @@ __all__ = [
     "fuzzy_gain_centroid",
     "fuzzy_gain_wavg",
     "gaussian_mf",
+    "k_fuz",
     "packed_gain",
     "packed_normalized_gain",
     "plot_membership_functions",
+    "recurrence_row",
+    "wavg_general",
+    "wavg_uniform",
 ]
 
 LABELS = ("VS", "S", "M", "L", "VL")
@@ -68,14 +73,14 @@ _TABLE_4_1 = (4, 3, 2, 1, 0)  # VS->VL, S->L, M->M, L->S, VL->VS
 
 
 # ---------------------------------------------------------------------------------------- kernels
-@njit(inline="always")
+@njit(forceinline=True)
 def gaussian_mf(x, c, sigma):
     """Gaussian membership ``exp(-0.5 ((x - c) / sigma)^2)`` (eq. 3.21 / 4.12), a float in [0, 1]."""
     z = (x - c) / sigma
-    return math.exp(-0.5 * z * z)
+    return fm.exp(-0.5 * z * z)
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def fuzzy_gain_wavg(x, centers, sigmas, peaks_by_rule):
     """Weighted-average output ``k_f`` of the fuzzy system for one input ``x = |s|`` (eq. 4.10).
 
@@ -105,20 +110,95 @@ def fuzzy_gain_wavg(x, centers, sigmas, peaks_by_rule):
     exactly 1, so there is no 0/0 and no NaN for any finite ``x``. Far beyond every centre the
     result therefore tends continuously to the exact limit of eq. 4.10: the consequent peak of the
     rule whose set is widest, and among equally wide sets (the default rule base) the one whose
-    centre is nearest, e.g. VL -> VS output for ``x -> +inf``. No allocation.
+    centre is nearest, e.g. VL -> VS output for ``x -> +inf``. No allocation. The compiled
+    controller calls :func:`wavg_general` with the reciprocal widths precomputed (the same
+    numbers), or :func:`wavg_uniform` for equally spaced sets of equal width.
     """
+    inv = (1.0 / sigmas[0], 1.0 / sigmas[1], 1.0 / sigmas[2], 1.0 / sigmas[3], 1.0 / sigmas[4])
+    return wavg_general(x, centers, inv, peaks_by_rule)
+
+
+@njit(forceinline=True)
+def wavg_general(x, centers, inv_sigmas, peaks_by_rule):
+    """:func:`fuzzy_gain_wavg` with the reciprocal widths ``1 / delta_r`` given (5 exp, 1 division)."""
     # Exponents e_r = 0.5 z_r^2, computed once (5 rules: unrolled into a tuple, no allocation).
-    e0 = 0.5 * ((x - centers[0]) / sigmas[0]) ** 2
-    e1 = 0.5 * ((x - centers[1]) / sigmas[1]) ** 2
-    e2 = 0.5 * ((x - centers[2]) / sigmas[2]) ** 2
-    e3 = 0.5 * ((x - centers[3]) / sigmas[3]) ** 2
-    e4 = 0.5 * ((x - centers[4]) / sigmas[4]) ** 2
+    e0 = 0.5 * ((x - centers[0]) * inv_sigmas[0]) ** 2
+    e1 = 0.5 * ((x - centers[1]) * inv_sigmas[1]) ** 2
+    e2 = 0.5 * ((x - centers[2]) * inv_sigmas[2]) ** 2
+    e3 = 0.5 * ((x - centers[3]) * inv_sigmas[3]) ** 2
+    e4 = 0.5 * ((x - centers[4]) * inv_sigmas[4]) ** 2
     e_min = min(e0, e1, e2, e3, e4)
-    w0 = math.exp(e_min - e0)
-    w1 = math.exp(e_min - e1)
-    w2 = math.exp(e_min - e2)
-    w3 = math.exp(e_min - e3)
-    w4 = math.exp(e_min - e4)
+    w0 = fm.exp(e_min - e0)
+    w1 = fm.exp(e_min - e1)
+    w2 = fm.exp(e_min - e2)
+    w3 = fm.exp(e_min - e3)
+    w4 = fm.exp(e_min - e4)
+    num = w0 * peaks_by_rule[0] + w1 * peaks_by_rule[1] + w2 * peaks_by_rule[2] + w3 * peaks_by_rule[3] \
+        + w4 * peaks_by_rule[4]
+    den = w0 + w1 + w2 + w3 + w4
+    return num / den
+
+
+N_RECURRENCE = 8
+"""Length of a joint's row of :attr:`PackedFuzzy.recurrence`: ``c0, 1/h, d, 1/delta, g1..g4``."""
+
+
+RECURRENCE_MAX_D = 8.0
+"""Largest spacing-to-width ratio ``d = h / delta`` of the one-exp path: with ``d <= 8`` every
+``E^m`` and ``g_m`` of :func:`wavg_uniform` is a normal number (``g_4 = exp(-8 d^2) >= e^-512``,
+``E^4 <= exp(2 d^2)``), so their products cannot become ``inf * 0``."""
+
+
+def recurrence_row(centers: np.ndarray, sigmas: np.ndarray) -> np.ndarray | None:
+    """The constants of :func:`wavg_uniform` for one joint, or None if its sets are not equally
+    spaced (to 4 ulp of the spacing) with equal widths and ``d = h / delta <= RECURRENCE_MAX_D``:
+    ``c0``, ``1/h``, ``d``, ``1/delta`` and ``g_m = exp(-m^2 d^2 / 2)`` for ``m = 1..4``."""
+    h = (centers[-1] - centers[0]) / (N_SETS - 1)
+    if not (np.all(np.abs(np.diff(centers) - h) <= 4 * np.spacing(h)) and np.all(sigmas == sigmas[0])):
+        return None
+    d = h / sigmas[0]
+    if d > RECURRENCE_MAX_D:
+        return None
+    g = [math.exp(-0.5 * (m * d) ** 2) for m in range(1, N_SETS)]
+    return np.array([centers[0], 1.0 / h, d, 1.0 / sigmas[0], *g])
+
+
+@njit(forceinline=True)
+def _power(b, m):
+    """``b^m`` for ``m`` in 1..4 (a float) by multiplications, without a branch."""
+    b2 = b * b
+    return b if m == 1.0 else (b2 if m == 2.0 else (b2 * b if m == 3.0 else b2 * b2))
+
+
+@njit(forceinline=True)
+def _rule_weight(m, E, Einv, g1, g2, g3, g4):
+    """``w = E^m g_|m|`` for the rule ``m`` places above the nearest one (1 for ``m = 0``)."""
+    am = abs(m)
+    gm = g1 if am == 1.0 else (g2 if am == 2.0 else (g3 if am == 3.0 else g4))
+    pw = _power(E, am) if m > 0.0 else _power(Einv, am)
+    return 1.0 if m == 0.0 else pw * gm
+
+
+@njit(forceinline=True)
+def wavg_uniform(x, rec, peaks_by_rule):
+    """Eq. 4.10 for equally spaced sets ``c_r = c0 + r h`` of equal width ``delta``: one exp.
+
+    With ``z_r = (x - c_r) / delta = z* - m d`` (``d = h / delta``, ``m = r - r*``, ``r*`` the
+    nearest centre, the largest membership), the scaled weights of :func:`fuzzy_gain_wavg` are
+    ``exp(e_{r*} - e_r) = exp(m d z* - m^2 d^2 / 2) = E^m g_|m|``, ``E = exp(d z*)``,
+    ``g_m = exp(-m^2 d^2 / 2)`` (constants, ``rec`` = :func:`recurrence_row`). Equal to the
+    general path to a few ulp of each weight; the nearest weight is exactly 1 in both.
+    """
+    c0, inv_h, d, inv_sigma, g1, g2, g3, g4 = rec[0], rec[1], rec[2], rec[3], rec[4], rec[5], rec[6], rec[7]
+    rs = min(max(np.floor((x - c0) * inv_h + 0.5), 0.0), 4.0)
+    zs = (x - c0) * inv_sigma - rs * d
+    E = fm.exp(d * zs)
+    Einv = 1.0 / E
+    w0 = _rule_weight(0.0 - rs, E, Einv, g1, g2, g3, g4)
+    w1 = _rule_weight(1.0 - rs, E, Einv, g1, g2, g3, g4)
+    w2 = _rule_weight(2.0 - rs, E, Einv, g1, g2, g3, g4)
+    w3 = _rule_weight(3.0 - rs, E, Einv, g1, g2, g3, g4)
+    w4 = _rule_weight(4.0 - rs, E, Einv, g1, g2, g3, g4)
     num = w0 * peaks_by_rule[0] + w1 * peaks_by_rule[1] + w2 * peaks_by_rule[2] + w3 * peaks_by_rule[3] \
         + w4 * peaks_by_rule[4]
     den = w0 + w1 + w2 + w3 + w4
@@ -252,7 +332,7 @@ def fuzzy_gain_centroid(x, centers, sigmas, out_grid, out_mf_by_rule):
 
 
 class PackedFuzzy(NamedTuple):
-    """The rule base as contiguous read-only float64 arrays, for compiled code.
+    """The rule base as contiguous float64 arrays, for compiled code.
 
     Pass it whole to the compiled kernels :func:`packed_gain` / :func:`packed_normalized_gain`
     (numba accepts this named tuple as one argument), or unpack the fields.
@@ -261,27 +341,37 @@ class PackedFuzzy(NamedTuple):
     ----------
     centers, sigmas : ndarray, shape (4, 5)
         Input set centres and widths per joint, rule (= antecedent) order VS..VL.
+    inv_sigmas : ndarray, shape (4, 5)
+        ``1 / sigmas`` (the kernels multiply instead of dividing).
     peaks_by_rule : ndarray, shape (5,)
         ``output_centers[rules[r]]``: the consequent peak of rule ``r`` (weighted average).
     out_grid : ndarray, shape (G,)
         Output universe, ``linspace(output_centers[0], output_centers[-1], grid_points)``.
     out_mf_by_rule : ndarray, shape (5, G)
         Consequent membership of rule ``r`` on ``out_grid`` (centroid).
+    recurrence : ndarray, shape (4, N_RECURRENCE)
+        Constants of :func:`wavg_uniform` per joint (zeros unless ``uniform``).
     N, K1, K2 : ndarray, shape (4,)
         Normalisation (eq. 4.11) and clamp bounds of ``k_fuz`` per joint.
     mode : int
         :data:`WEIGHTED_AVERAGE` (0) or :data:`CENTROID` (1).
+    uniform : int
+        1 if every joint's input sets are equally spaced with equal widths (the weighted average
+        then takes the one-exp path :func:`wavg_uniform`), else 0.
     """
 
     centers: np.ndarray
     sigmas: np.ndarray
+    inv_sigmas: np.ndarray
     peaks_by_rule: np.ndarray
     out_grid: np.ndarray
     out_mf_by_rule: np.ndarray
+    recurrence: np.ndarray
     N: np.ndarray
     K1: np.ndarray
     K2: np.ndarray
     mode: int
+    uniform: int
 
 
 @njit
@@ -289,10 +379,12 @@ def packed_normalized_gain(p, j, x):
     """``k_f`` (before N and the clamp) of joint ``j`` for input ``x = |s_j|``, from a :class:`PackedFuzzy`."""
     if p.mode == CENTROID:
         return fuzzy_gain_centroid(x, p.centers[j], p.sigmas[j], p.out_grid, p.out_mf_by_rule)
-    return fuzzy_gain_wavg(x, p.centers[j], p.sigmas[j], p.peaks_by_rule)
+    if p.uniform != 0:
+        return wavg_uniform(x, p.recurrence[j], p.peaks_by_rule)
+    return wavg_general(x, p.centers[j], p.inv_sigmas[j], p.peaks_by_rule)
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def clamp_gain(k, lo, hi):
     """``k`` clamped to ``[lo, hi]``; a NaN ``k`` propagates (it is not clamped away)."""
     if k < lo:
@@ -302,35 +394,27 @@ def clamp_gain(k, lo, hi):
     return k
 
 
+@njit(forceinline=True)
+def k_fuz(kf, N, K1, K2):
+    """``k_fuz = clamp(N k_f, K1, K2)`` (eq. 4.11 and ``k_fuz in [K1, K2]``): the one place the
+    normalisation and the clamp are applied (compiled controller, batch, :meth:`FuzzyGainScheduler.gain`
+    and :meth:`~scara_control.control.controllers.CompiledController.reaching_rate`)."""
+    return clamp_gain(N * kf, K1, K2)
+
+
 @njit
 def packed_gain(p, j, x):
-    """``k_fuz = N_j k_f`` (eq. 4.11) clamped to ``[K1_j, K2_j]`` for joint ``j``, ``x = |s_j|``.
-
-    The scalar a compiled controller loop calls once per joint per control step; ``p`` is a
-    :class:`PackedFuzzy`. No allocation. (Passing the whole named tuple costs about 0.2 us per
-    call in compiled code; a loop that unpacks it once and calls :func:`fuzzy_gain_wavg` and
-    :func:`clamp_gain` directly, as ``FuzzyGainScheduler.gain`` does, spends about 0.05 us.)
-    """
-    return clamp_gain(p.N[j] * packed_normalized_gain(p, j, x), p.K1[j], p.K2[j])
+    """``k_fuz = N_j k_f`` (eq. 4.11) clamped to ``[K1_j, K2_j]`` for joint ``j``, ``x = |s_j|``;
+    ``p`` is a :class:`PackedFuzzy`. No allocation."""
+    return k_fuz(packed_normalized_gain(p, j, x), p.N[j], p.K1[j], p.K2[j])
 
 
 @njit
 def _gain_batch(p, abs_s, normalized, out):
-    centers, sigmas, peaks, out_grid, out_mf, N, K1, K2, mode = p
-    n, m = abs_s.shape
-    # The same kernels as packed_gain, with the tuple unpacked and the mode test hoisted.
-    if mode == CENTROID:
-        for i in range(n):
-            for j in range(m):
-                out[i, j] = fuzzy_gain_centroid(abs_s[i, j], centers[j], sigmas[j], out_grid, out_mf)
-    else:
-        for i in range(n):
-            for j in range(m):
-                out[i, j] = fuzzy_gain_wavg(abs_s[i, j], centers[j], sigmas[j], peaks)
-    if not normalized:
-        for i in range(n):
-            for j in range(m):
-                out[i, j] = clamp_gain(N[j] * out[i, j], K1[j], K2[j])
+    for i in range(abs_s.shape[0]):
+        for j in range(abs_s.shape[1]):
+            kf = packed_normalized_gain(p, j, abs_s[i, j])
+            out[i, j] = kf if normalized else k_fuz(kf, p.N[j], p.K1[j], p.K2[j])
 
 
 @njit
@@ -431,16 +515,21 @@ class FuzzyGainScheduler:
         out_grid = np.linspace(out_c[0], out_c[-1], grid_points)
         out_mf = np.empty((grid_points, N_SETS))  # (G, 5); packed transposed to (5, G)
         _memberships_batch(out_grid, out_c[idx], out_s[idx], out_mf)
+        rows = [recurrence_row(centers[j], sigmas[j]) for j in range(N_JOINTS)]
+        uniform = all(r is not None for r in rows)
         packed = PackedFuzzy(
             centers=centers,
             sigmas=sigmas,
+            inv_sigmas=_frozen(1.0 / sigmas),
             peaks_by_rule=_frozen(out_c[idx]),
             out_grid=_frozen(out_grid),
             out_mf_by_rule=_frozen(np.ascontiguousarray(out_mf.T)),
+            recurrence=_frozen(np.array(rows) if uniform else np.zeros((N_JOINTS, N_RECURRENCE))),
             N=N,
             K1=K1,
             K2=K2,
             mode=DEFUZZIFIERS[self.defuzzifier],
+            uniform=int(uniform),
         )
         object.__setattr__(self, "_packed", packed)
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scara_control import _fastmath as fm
 from scara_control._jit import njit
 from scara_control._validation import check_vector
 
@@ -41,17 +42,20 @@ __all__ = [
     "BoundaryLayer",
     "SuperTwisting",
     "reaching_rate",
+    "rate_of_joint",
     "N_GAIN_ROWS",
 ]
 
 # Codes of the reaching laws in the compiled kernels.
-REACH_CONSTANT, REACH_CONST_PROP, REACH_POWER, REACH_EXP, REACH_SAT, REACH_TANH, REACH_STA = range(7)
+REACH_CODES = ("constant", "constant-proportional", "power", "exponential", "sat", "tanh", "super-twisting")
+REACH_CONSTANT, REACH_CONST_PROP, REACH_POWER, REACH_EXP, REACH_SAT, REACH_TANH, REACH_STA = range(len(REACH_CODES))
 # Rows of the per-joint gain matrix (N_GAIN_ROWS, 4) read by the kernels.
-ROW_Q, ROW_K, ROW_ALPHA, ROW_PHI, ROW_K1, ROW_K2 = range(6)
-N_GAIN_ROWS = 6
+GAIN_ROWS = ("Q", "K", "alpha", "phi", "k1", "k2")
+ROW_Q, ROW_K, ROW_ALPHA, ROW_PHI, ROW_K1, ROW_K2 = range(len(GAIN_ROWS))
+N_GAIN_ROWS = len(GAIN_ROWS)
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def sign(x):
     """sgn with sgn(0) = 0 (as MATLAB's ``sign`` used by the thesis)."""
     if x > 0.0:
@@ -61,38 +65,90 @@ def sign(x):
     return 0.0
 
 
-@njit(inline="always")
-def reaching_rate(code, gains, j, s, k, z):
-    """``r(s)`` of joint ``j`` such that ``s dot = -r(s)``.
+@njit(forceinline=True)
+def rate_constant(Q, s):
+    """``Q sgn(s)`` (eq. 3.13)."""
+    return Q * sign(s)
 
-    ``gains`` is the (N_GAIN_ROWS, 4) matrix; ``k`` the proportional gain to use (``K[j]``, or the
-    fuzzy gain); ``z`` the super-twisting integral state of joint ``j``.
-    """
+
+@njit(forceinline=True)
+def rate_constant_proportional(Q, k, s):
+    """``Q sgn(s) + k s`` (eq. 3.14): the SMC's reaching law (eqs. 4.4-4.5) with ``k = K``."""
+    return Q * sign(s) + k * s
+
+
+@njit(forceinline=True)
+def rate_power(k, alpha, s):
+    """``k |s|^alpha sgn(s)`` (eq. 3.16)."""
+    return k * abs(s) ** alpha * sign(s)
+
+
+@njit(forceinline=True)
+def rate_exponential(Q, alpha, k, s):
+    """``Q exp(-alpha/|s|) sgn(s) + k s``: the SMC-exp's law (eqs. 4.6-4.7) with ``k = K``, and the
+    FSMC's (eqs. 4.12-4.13) with ``k = k_fuz(|s|)`` (:func:`~scara_control.control.fuzzy.k_fuz`).
+    The smoothing factor is 0 at ``s = 0``, and underflows to 0 for ``|s| < alpha / 745``."""
     a = abs(s)
+    smooth = fm.exp(-alpha / a) if a > 0.0 else 0.0
+    return Q * smooth * sign(s) + k * s
+
+
+@njit(forceinline=True)
+def rate_boundary_sat(Q, phi, k, s):
+    """``Q sat(s/phi) + k s``, ``sat(x) = min(1, max(-1, x))`` (boundary layer)."""
+    x = s / phi
+    x = min(1.0, max(-1.0, x))
+    return Q * x + k * s
+
+
+@njit(forceinline=True)
+def rate_boundary_tanh(Q, phi, k, s):
+    """``Q tanh(s/phi) + k s`` (smooth boundary layer)."""
+    return Q * fm.tanh(s / phi) + k * s
+
+
+@njit(forceinline=True)
+def rate_super_twisting(k1, k, z, s):
+    """``k1 |s|^(1/2) sgn(s) + z + k s``, ``z dot = k2 sgn(s)`` (super-twisting; ``z`` is state)."""
+    return k1 * math.sqrt(abs(s)) * sign(s) + z + k * s
+
+
+@njit(forceinline=True)
+def reaching_rate(code, g, s, k, z):
+    """``r(s)`` of one joint such that ``s dot = -r(s)``: the law ``code`` (``REACH_*``).
+
+    ``g`` holds the joint's gain rows ``(Q, K, alpha, phi, k1, k2)`` (a tuple or a column of the
+    (N_GAIN_ROWS, 4) matrix); ``k`` the proportional gain to use (``K``, or the fuzzy gain);
+    ``z`` the super-twisting integral state of the joint.
+    """
     if code == REACH_CONSTANT:
-        return gains[ROW_Q, j] * sign(s)
+        return rate_constant(g[ROW_Q], s)
     if code == REACH_CONST_PROP:
-        return gains[ROW_Q, j] * sign(s) + k * s
+        return rate_constant_proportional(g[ROW_Q], k, s)
     if code == REACH_POWER:
-        return k * a ** gains[ROW_ALPHA, j] * sign(s)
+        return rate_power(k, g[ROW_ALPHA], s)
     if code == REACH_EXP:
-        smooth = math.exp(-gains[ROW_ALPHA, j] / a) if a > 0.0 else 0.0
-        return gains[ROW_Q, j] * smooth * sign(s) + k * s
+        return rate_exponential(g[ROW_Q], g[ROW_ALPHA], k, s)
     if code == REACH_SAT:
-        x = s / gains[ROW_PHI, j]
-        x = min(1.0, max(-1.0, x))
-        return gains[ROW_Q, j] * x + k * s
+        return rate_boundary_sat(g[ROW_Q], g[ROW_PHI], k, s)
     if code == REACH_TANH:
-        return gains[ROW_Q, j] * math.tanh(s / gains[ROW_PHI, j]) + k * s
-    # REACH_STA
-    return gains[ROW_K1, j] * math.sqrt(a) * sign(s) + z + k * s
+        return rate_boundary_tanh(g[ROW_Q], g[ROW_PHI], k, s)
+    return rate_super_twisting(g[ROW_K1], k, z, s)  # REACH_STA
+
+
+@njit
+def rate_of_joint(code, gains, j, s, k, z):
+    """:func:`reaching_rate` of joint ``j`` with the gains matrix ``gains`` (rows ``ROW_*``, at least
+    N_GAIN_ROWS; the controllers' gains have more rows after these)."""
+    g = (gains[0, j], gains[1, j], gains[2, j], gains[3, j], gains[4, j], gains[5, j])
+    return reaching_rate(code, g, s, k, z)
 
 
 @njit
 def _rate_batch(code, gains, S, Kp, Z, out):
     for i in range(S.shape[0]):
         for j in range(4):
-            out[i, j] = reaching_rate(code, gains, j, S[i, j], Kp[i, j], Z[i, j])
+            out[i, j] = rate_of_joint(code, gains, j, S[i, j], Kp[i, j], Z[i, j])
 
 
 class ReachingLaw:
@@ -104,8 +160,7 @@ class ReachingLaw:
     def gains(self) -> np.ndarray:
         """The (N_GAIN_ROWS, 4) gain matrix read by the compiled kernels."""
         G = np.zeros((N_GAIN_ROWS, 4))
-        for row, name in ((ROW_Q, "Q"), (ROW_K, "K"), (ROW_ALPHA, "alpha"), (ROW_PHI, "phi"),
-                          (ROW_K1, "k1"), (ROW_K2, "k2")):
+        for row, name in enumerate(GAIN_ROWS):
             if hasattr(self, name):
                 G[row] = getattr(self, name)
         return G

@@ -31,7 +31,7 @@ SURFACE_PD, SURFACE_PI, SURFACE_PID = 0, 1, 2
 _KINDS = {"PD": SURFACE_PD, "PI": SURFACE_PI, "PID": SURFACE_PID}
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def surface_value(kind, lam, e, ed, ie):
     """Scalar sliding variable of one joint (``kind`` = SURFACE_PD / PI / PID)."""
     if kind == SURFACE_PD:
@@ -41,7 +41,7 @@ def surface_value(kind, lam, e, ed, ie):
     return ed + lam * e + 0.25 * lam * lam * ie
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def surface_known_rate(kind, lam, e, ed):
     """The part ``v`` of ``s dot = (qdd_d - qdd) + v`` that does not involve accelerations."""
     if kind == SURFACE_PD:

@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from scara_control._jit import njit
+from scara_control._lanes import at
 
 DEFAULT_BAND = 1e-2
 """Default steady-state band on |s| (units of s: rad/s or m/s) for reaching time and the
@@ -77,123 +78,158 @@ N_ACC = 24
 # Scalars (N_SCALARS,): sample count, first and previous sample time, samples in the steady window.
 S_COUNT, S_T_FIRST, S_T_PREV, S_COUNT_SS = range(4)
 N_SCALARS = 4
+N_MB = 4 * N_ACC + N_SCALARS
+"""Slots of one run's accumulators in a lane-major scratch array (:mod:`scara_control._lanes`):
+accumulator ``a`` of joint ``j`` at ``mb + 4 a + j``, scalar ``k`` at ``mb + 4 N_ACC + k``."""
 
 
-@njit
-def metrics_init(acc, sc):
-    acc[:, :] = 0.0
-    sc[:] = 0.0
+@njit(forceinline=True)
+def _acc(mb, row, j, L, r):
+    return at(mb + 4 * row + j, L, r)
 
 
-@njit
-def metrics_update(acc, sc, t, e, ed, s, u, t_ss, band):
-    """Add the sample at time ``t`` (arrays of 4: errors, sliding variable, applied torque)."""
-    n = sc[S_COUNT]
-    dtk = t - sc[S_T_PREV]
-    for j in range(4):
-        ae = abs(e[j])
-        aed = abs(ed[j])
-        au = abs(u[j])
-        sj = s[j]
-        if n == 0.0:
-            acc[A_LAST_OUT, j] = math.nan
-        else:
-            pe = acc[A_PREV_E, j]
-            ape = abs(pe)
-            acc[A_IAE, j] += 0.5 * dtk * (ae + ape)
-            acc[A_ISE, j] += 0.5 * dtk * (ae * ae + pe * pe)
-            acc[A_ITAE, j] += 0.5 * dtk * (t * ae + sc[S_T_PREV] * ape)
-            pu = acc[A_PREV_U, j]
-            acc[A_ENERGY, j] += pu * pu * dtk
-            acc[A_TV, j] += abs(u[j] - pu)
-            ps = acc[A_PREV_S, j]
-            if sj * ps < 0.0:
-                acc[A_SWITCHES, j] += 1.0
-            if abs(ps) > band[j]:
-                acc[A_N_OUT, j] += 1.0
-                if abs(sj) <= abs(ps):
-                    acc[A_N_DEC, j] += 1.0
-        acc[A_SUM_E2, j] += ae * ae
-        acc[A_SUM_ED2, j] += aed * aed
-        acc[A_SUM_U2, j] += au * au
-        if ae > acc[A_MAX_E, j] or n == 0.0:
-            acc[A_MAX_E, j] = ae
-            acc[A_T_MAX_E, j] = t
-        acc[A_MAX_ED, j] = max(acc[A_MAX_ED, j], aed)
-        acc[A_PEAK_U, j] = max(acc[A_PEAK_U, j], au)
-        if t >= t_ss:
-            acc[A_MAX_E_SS, j] = max(acc[A_MAX_E_SS, j], ae)
-            acc[A_MAX_ED_SS, j] = max(acc[A_MAX_ED_SS, j], aed)
-            acc[A_MAX_S_SS, j] = max(acc[A_MAX_S_SS, j], abs(sj))
-        if sj != sj:
-            acc[A_S_NAN, j] = 1.0
-        elif abs(sj) > band[j]:
-            acc[A_LAST_OUT, j] = t
-            acc[A_ANY_OUT, j] = 1.0
-        acc[A_PREV_E, j] = e[j]
-        acc[A_PREV_U, j] = u[j]
-        acc[A_PREV_S, j] = sj
-    if t >= t_ss:
-        sc[S_COUNT_SS] += 1.0
-    if n == 0.0:
-        sc[S_T_FIRST] = t
-    sc[S_T_PREV] = t
-    sc[S_COUNT] = n + 1.0
+@njit(forceinline=True)
+def _sc(mb, k, L, r):
+    return at(mb + 4 * N_ACC + k, L, r)
 
 
-@njit
-def metrics_finalize(acc, sc, out):
-    """Write the first N_STREAMING metric rows of the samples seen so far into ``out``."""
-    n = sc[S_COUNT]
-    duration = sc[S_T_PREV] - sc[S_T_FIRST]
+@njit(forceinline=True)
+def _put(W, i, value, on):
+    """``W[i] = value`` if ``on``, else unchanged (a select and a store: vectorises)."""
+    W[i] = value if on else W[i]
+
+
+@njit(forceinline=True)
+def metrics_init(W, L, r, mb):
+    """Empty accumulators for lane ``r`` (slots from ``mb``)."""
+    for k in range(N_MB):
+        W[at(mb + k, L, r)] = 0.0
+
+
+@njit(forceinline=True)
+def _update_joint(W, L, r, mb, j, t, t_prev, dtk, first, steady, on, e, ed, s, u, band):
+    """:func:`metrics_update` for joint ``j`` (scalars; called once per joint, so that every index
+    is a constant: a loop over joints with tuple indexing would keep the lanes from vectorising)."""
+    ae = abs(e)
+    aed = abs(ed)
+    au = abs(u)
+    sj = s
+    pe = W[_acc(mb, A_PREV_E, j, L, r)]
+    ape = abs(pe)
+    pu = W[_acc(mb, A_PREV_U, j, L, r)]
+    ps = W[_acc(mb, A_PREV_S, j, L, r)]
+    later = on & (not first)  # the increments over [t_prev, t]
+    _put(W, _acc(mb, A_IAE, j, L, r), W[_acc(mb, A_IAE, j, L, r)] + 0.5 * dtk * (ae + ape), later)
+    _put(W, _acc(mb, A_ISE, j, L, r), W[_acc(mb, A_ISE, j, L, r)] + 0.5 * dtk * (ae * ae + pe * pe), later)
+    _put(W, _acc(mb, A_ITAE, j, L, r), W[_acc(mb, A_ITAE, j, L, r)] + 0.5 * dtk * (t * ae + t_prev * ape), later)
+    _put(W, _acc(mb, A_ENERGY, j, L, r), W[_acc(mb, A_ENERGY, j, L, r)] + pu * pu * dtk, later)
+    _put(W, _acc(mb, A_TV, j, L, r), W[_acc(mb, A_TV, j, L, r)] + abs(u - pu), later)
+    _put(W, _acc(mb, A_SWITCHES, j, L, r), W[_acc(mb, A_SWITCHES, j, L, r)] + 1.0, later & (sj * ps < 0.0))
+    out_prev = later & (abs(ps) > band)
+    _put(W, _acc(mb, A_N_OUT, j, L, r), W[_acc(mb, A_N_OUT, j, L, r)] + 1.0, out_prev)
+    _put(W, _acc(mb, A_N_DEC, j, L, r), W[_acc(mb, A_N_DEC, j, L, r)] + 1.0, out_prev & (abs(sj) <= abs(ps)))
+    _put(W, _acc(mb, A_SUM_E2, j, L, r), W[_acc(mb, A_SUM_E2, j, L, r)] + ae * ae, on)
+    _put(W, _acc(mb, A_SUM_ED2, j, L, r), W[_acc(mb, A_SUM_ED2, j, L, r)] + aed * aed, on)
+    _put(W, _acc(mb, A_SUM_U2, j, L, r), W[_acc(mb, A_SUM_U2, j, L, r)] + au * au, on)
+    new_max = on & ((ae > W[_acc(mb, A_MAX_E, j, L, r)]) | first)
+    _put(W, _acc(mb, A_MAX_E, j, L, r), ae, new_max)
+    _put(W, _acc(mb, A_T_MAX_E, j, L, r), t, new_max)
+    _put(W, _acc(mb, A_MAX_ED, j, L, r), max(W[_acc(mb, A_MAX_ED, j, L, r)], aed), on)
+    _put(W, _acc(mb, A_PEAK_U, j, L, r), max(W[_acc(mb, A_PEAK_U, j, L, r)], au), on)
+    in_ss = on & steady
+    _put(W, _acc(mb, A_MAX_E_SS, j, L, r), max(W[_acc(mb, A_MAX_E_SS, j, L, r)], ae), in_ss)
+    _put(W, _acc(mb, A_MAX_ED_SS, j, L, r), max(W[_acc(mb, A_MAX_ED_SS, j, L, r)], aed), in_ss)
+    _put(W, _acc(mb, A_MAX_S_SS, j, L, r), max(W[_acc(mb, A_MAX_S_SS, j, L, r)], abs(sj)), in_ss)
+    s_nan = sj != sj
+    outside = (not s_nan) & (abs(sj) > band)
+    _put(W, _acc(mb, A_S_NAN, j, L, r), 1.0, on & s_nan)
+    last_out = t if outside else (math.nan if first else W[_acc(mb, A_LAST_OUT, j, L, r)])
+    _put(W, _acc(mb, A_LAST_OUT, j, L, r), last_out, on)
+    _put(W, _acc(mb, A_ANY_OUT, j, L, r), 1.0, on & outside)
+    _put(W, _acc(mb, A_PREV_E, j, L, r), e, on)
+    _put(W, _acc(mb, A_PREV_U, j, L, r), u, on)
+    _put(W, _acc(mb, A_PREV_S, j, L, r), sj, on)
+
+
+@njit(forceinline=True)
+def metrics_update(W, L, r, mb, t, e, ed, s, u, t_ss, band, on):
+    """Add the sample at time ``t`` to lane ``r`` if ``on`` (4-tuples: errors, sliding variable,
+    applied torque; ``band`` a 4-tuple). Straight-line code: it vectorises across lanes."""
+    n = W[_sc(mb, S_COUNT, L, r)]
+    t_prev = W[_sc(mb, S_T_PREV, L, r)]
+    dtk = t - t_prev
+    first = n == 0.0
+    steady = t >= t_ss
+    _update_joint(W, L, r, mb, 0, t, t_prev, dtk, first, steady, on, e[0], ed[0], s[0], u[0], band[0])
+    _update_joint(W, L, r, mb, 1, t, t_prev, dtk, first, steady, on, e[1], ed[1], s[1], u[1], band[1])
+    _update_joint(W, L, r, mb, 2, t, t_prev, dtk, first, steady, on, e[2], ed[2], s[2], u[2], band[2])
+    _update_joint(W, L, r, mb, 3, t, t_prev, dtk, first, steady, on, e[3], ed[3], s[3], u[3], band[3])
+    _put(W, _sc(mb, S_COUNT_SS, L, r), W[_sc(mb, S_COUNT_SS, L, r)] + 1.0, on & steady)
+    _put(W, _sc(mb, S_T_FIRST, L, r), t, on & first)
+    _put(W, _sc(mb, S_T_PREV, L, r), t, on)
+    _put(W, _sc(mb, S_COUNT, L, r), n + 1.0, on)
+
+
+@njit(forceinline=True)
+def metrics_finalize(W, L, r, mb, out):
+    """Write the first N_STREAMING metric rows of the samples lane ``r`` has seen into ``out`` (N_METRICS, 4)."""
+    n = W[_sc(mb, S_COUNT, L, r)]
+    t_prev = W[_sc(mb, S_T_PREV, L, r)]
+    duration = t_prev - W[_sc(mb, S_T_FIRST, L, r)]
+    steady = W[_sc(mb, S_COUNT_SS, L, r)] > 0.0  # the steady window holds samples
     for j in range(4):
         if n == 0.0:
             for m in range(N_STREAMING):
                 out[m, j] = math.nan
             continue
-        out[M_RMSE, j] = math.sqrt(acc[A_SUM_E2, j] / n)
-        out[M_MAX_E, j] = acc[A_MAX_E, j]
-        out[M_T_MAX_E, j] = acc[A_T_MAX_E, j]
-        steady = sc[S_COUNT_SS] > 0.0  # the steady window holds samples
-        out[M_MAX_E_SS, j] = acc[A_MAX_E_SS, j] if steady else math.nan
-        out[M_IAE, j] = acc[A_IAE, j]
-        out[M_ISE, j] = acc[A_ISE, j]
-        out[M_ITAE, j] = acc[A_ITAE, j]
-        out[M_RMSE_ED, j] = math.sqrt(acc[A_SUM_ED2, j] / n)
-        out[M_MAX_ED, j] = acc[A_MAX_ED, j]
-        out[M_MAX_ED_SS, j] = acc[A_MAX_ED_SS, j] if steady else math.nan
-        out[M_ENERGY, j] = acc[A_ENERGY, j]
-        out[M_RMS_U, j] = math.sqrt(acc[A_SUM_U2, j] / n)
-        out[M_PEAK_U, j] = acc[A_PEAK_U, j]
-        out[M_TV, j] = acc[A_TV, j]
-        out[M_TV_PER_S, j] = acc[A_TV, j] / duration if duration > 0 else math.nan
-        if acc[A_S_NAN, j] == 1.0:
+
+        out[M_RMSE, j] = math.sqrt(W[_acc(mb, A_SUM_E2, j, L, r)] / n)
+        out[M_MAX_E, j] = W[_acc(mb, A_MAX_E, j, L, r)]
+        out[M_T_MAX_E, j] = W[_acc(mb, A_T_MAX_E, j, L, r)]
+        out[M_MAX_E_SS, j] = W[_acc(mb, A_MAX_E_SS, j, L, r)] if steady else math.nan
+        out[M_IAE, j] = W[_acc(mb, A_IAE, j, L, r)]
+        out[M_ISE, j] = W[_acc(mb, A_ISE, j, L, r)]
+        out[M_ITAE, j] = W[_acc(mb, A_ITAE, j, L, r)]
+        out[M_RMSE_ED, j] = math.sqrt(W[_acc(mb, A_SUM_ED2, j, L, r)] / n)
+        out[M_MAX_ED, j] = W[_acc(mb, A_MAX_ED, j, L, r)]
+        out[M_MAX_ED_SS, j] = W[_acc(mb, A_MAX_ED_SS, j, L, r)] if steady else math.nan
+        out[M_ENERGY, j] = W[_acc(mb, A_ENERGY, j, L, r)]
+        out[M_RMS_U, j] = math.sqrt(W[_acc(mb, A_SUM_U2, j, L, r)] / n)
+        out[M_PEAK_U, j] = W[_acc(mb, A_PEAK_U, j, L, r)]
+        out[M_TV, j] = W[_acc(mb, A_TV, j, L, r)]
+        out[M_TV_PER_S, j] = W[_acc(mb, A_TV, j, L, r)] / duration if duration > 0 else math.nan
+        if W[_acc(mb, A_S_NAN, j, L, r)] == 1.0:
             out[M_SWITCH_PER_S, j] = math.nan
             out[M_MAX_S_SS, j] = math.nan
             out[M_REACH_TIME, j] = math.nan
             out[M_LYAP_FRACTION, j] = math.nan
             continue
-        out[M_SWITCH_PER_S, j] = acc[A_SWITCHES, j] / duration if duration > 0 else math.nan
-        out[M_MAX_S_SS, j] = acc[A_MAX_S_SS, j] if steady else math.nan
-        if acc[A_ANY_OUT, j] == 0.0:
+        out[M_SWITCH_PER_S, j] = W[_acc(mb, A_SWITCHES, j, L, r)] / duration if duration > 0 else math.nan
+        out[M_MAX_S_SS, j] = W[_acc(mb, A_MAX_S_SS, j, L, r)] if steady else math.nan
+        if W[_acc(mb, A_ANY_OUT, j, L, r)] == 0.0:
             out[M_REACH_TIME, j] = 0.0
-        elif acc[A_LAST_OUT, j] >= sc[S_T_PREV]:
+        elif W[_acc(mb, A_LAST_OUT, j, L, r)] >= t_prev:
             out[M_REACH_TIME, j] = math.nan  # still outside the band at the end
         else:
             # the sample after the last out-of-band one: last_out + one sample period (uniform grid)
-            out[M_REACH_TIME, j] = acc[A_LAST_OUT, j] - sc[S_T_FIRST] + duration / (n - 1.0)
-        out[M_LYAP_FRACTION, j] = acc[A_N_DEC, j] / acc[A_N_OUT, j] if acc[A_N_OUT, j] > 0 else math.nan
+            out[M_REACH_TIME, j] = W[_acc(mb, A_LAST_OUT, j, L, r)] - W[_sc(mb, S_T_FIRST, L, r)] + duration / (n - 1.0)
+        n_out = W[_acc(mb, A_N_OUT, j, L, r)]
+        out[M_LYAP_FRACTION, j] = W[_acc(mb, A_N_DEC, j, L, r)] / n_out if n_out > 0 else math.nan
 
 
-@njit(allocates=True)
 def metrics_from_series(t, e, ed, s, u, t_ss, band, out):
-    """Run the streaming kernels over recorded series (t (n,), others (n, 4))."""
-    acc = np.empty((N_ACC, 4))
-    sc = np.empty(N_SCALARS)
-    metrics_init(acc, sc)
+    """Run the streaming kernels over recorded series (t (n,), others (n, 4)); ``out`` (N_METRICS, 4)."""
+    _series(np.empty(N_MB), t, e, ed, s, u, float(t_ss), band, out)
+
+
+@njit
+def _series(W, t, e, ed, s, u, t_ss, band, out):
+    metrics_init(W, 1, 0, 0)
+    b = (band[0], band[1], band[2], band[3])
     for k in range(t.shape[0]):
-        metrics_update(acc, sc, t[k], e[k], ed[k], s[k], u[k], t_ss, band)
-    metrics_finalize(acc, sc, out)
+        metrics_update(W, 1, 0, 0, t[k], (e[k, 0], e[k, 1], e[k, 2], e[k, 3]), (ed[k, 0], ed[k, 1], ed[k, 2], ed[k, 3]),
+                       (s[k, 0], s[k, 1], s[k, 2], s[k, 3]), (u[k, 0], u[k, 1], u[k, 2], u[k, 3]), t_ss, b, True)
+    metrics_finalize(W, 1, 0, 0, out)
 
 
 def hf_power_fraction(u: np.ndarray, fs: float, cutoff: float, nperseg: int | None = None) -> np.ndarray:

@@ -7,7 +7,10 @@ Model kinds (``kind`` argument): ``RIGID_BODY = 0`` (derived, :mod:`._rigid_body
 
 Both models share the SCARA structure ``M13 = M23 = M34 = 0`` (0-based: the quill decouples), so
 the hot path works on the tuple ``(m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3)`` of the
-non-zero entries of the symmetric ``M`` and of ``h = C(q, qd) qd + G(q)``, in registers.
+non-zero entries of the symmetric ``M`` and of ``h = C(q, qd) qd + G(q)``, in registers. The
+terms take the derived coefficients ``d = p[N_BASE:]`` as an array (the array methods below) or as
+a tuple (the lane kernels of the simulator, :mod:`scara_control._lanes`), and every branch-free
+piece (terms, :func:`solve_ldl`, :func:`model_torque`) vectorises across runs.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import math
 
 import numpy as np
 
+from scara_control import _fastmath as fm
 from scara_control._jit import njit
 from scara_control.model import _rigid_body_generated as rb
 
@@ -25,9 +29,10 @@ THESIS = 1
 
 N_BASE = 13
 """Length of the base parameter vector (``Robot.as_array()``)."""
-N_EXT = N_BASE + 13
+N_DERIVED = 13
+"""Slots for derived coefficients (the thesis model has 13, the rigid body ``rb.N_DERIVED``)."""
+N_EXT = N_BASE + N_DERIVED
 """Length of the extended vector the kernels read: base parameters, then derived coefficients."""
-_TH = N_BASE  # start of the thesis model's derived coefficients
 
 
 def thesis_derived_coefficients(p) -> list[float]:
@@ -59,23 +64,22 @@ def thesis_derived_coefficients(p) -> list[float]:
     ]
 
 
-@njit
-def thesis_structured_terms(p, q, qd):
+@njit(forceinline=True)
+def thesis_structured_terms(d, s1, c1, s12, c12, qd0, qd1):
     """Thesis appendix A1, as published (unbalanced parenthesis in m11 fixed per Appendix B): the
-    structured tuple of M and ``N = C qd + G``. Uses neither I1, r1 nor r2. ``p`` is extended:
-    the parameter products are :func:`thesis_derived_coefficients`, at ``p[13:]``.
+    structured tuple of M and ``N = C qd + G``. Uses neither I1, r1 nor r2. ``d``: the parameter
+    products (:func:`thesis_derived_coefficients`, stored at ``p[13:]``); ``s1, c1, s12, c12``:
+    sin and cos of q1 and q1 + q2.
     """
-    c1, s1 = math.cos(q[0]), math.sin(q[0])
-    c12, s12 = math.cos(q[0] + q[1]), math.sin(q[0] + q[1])
     cp = c1 * c12 + s1 * s12  # = cos(q2)
     cm = c1 * c12 - s1 * s12  # = cos(2 q1 + q2), as printed in m12
     sm = s1 * c12 - c1 * s12  # = -sin(q2)
-    m11 = p[_TH] + p[_TH + 1] * cp
-    m12 = p[_TH + 2] + p[_TH + 3] * cp + p[_TH + 4] * cm
-    I4 = p[_TH + 7]
-    h0 = p[_TH + 8] * sm * qd[0] * qd[1] + p[_TH + 9] * sm * qd[1] ** 2
-    h1 = (p[_TH + 10] * s1 * c12 + p[_TH + 11] * sm) * qd[0] ** 2
-    return (m11, m12, I4, p[_TH + 5], I4, p[_TH + 6], I4, h0, h1, p[_TH + 12], 0.0)
+    m11 = d[0] + d[1] * cp
+    m12 = d[2] + d[3] * cp + d[4] * cm
+    I4 = d[7]
+    h0 = d[8] * sm * qd0 * qd1 + d[9] * sm * qd1 ** 2
+    h1 = (d[10] * s1 * c12 + d[11] * sm) * qd0 ** 2
+    return (m11, m12, I4, d[5], I4, d[6], I4, h0, h1, d[12], 0.0)
 
 
 def extended_params(kind: int, base) -> np.ndarray:
@@ -88,68 +92,105 @@ def extended_params(kind: int, base) -> np.ndarray:
     return out
 
 
-@njit(inline="always")
-def structured_terms(kind, p, q, qd):
-    """``(m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3)`` for model ``kind``."""
-    if kind == RIGID_BODY:
-        return rb.structured_terms(p, q, qd)
-    return thesis_structured_terms(p, q, qd)
-
-
-@njit(inline="always")
-def solve_structured(m00, m01, m03, m11, m13, m22, m33, r0, r1, r2, r3):
-    """Solve ``M x = r`` for the structured symmetric SCARA ``M``; returns ``(x0, x1, x2, x3)``.
-
-    Joint 3 (index 2) decouples; joints (0, 1, 3) form a symmetric 3x3 block, solved by LDL^T
-    when positive definite, else by Cramer's rule. A singular ``M`` gives nan (never raises),
-    which the simulator's divergence check reports.
+@njit(forceinline=True)
+def structured_terms(kind, d, q0, q1, qd0, qd1):
+    """``(m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3)`` for model ``kind`` at ``q1, q2`` (the
+    terms depend on no other coordinate) and ``qd1, qd2``; ``d``: the model's derived coefficients
+    (``p[N_BASE:]``, an array or a tuple of 13). sin and cos by :func:`scara_control._fastmath.sincos`.
     """
-    x2 = r2 / m22
-    d0 = m00
-    if d0 > 0.0:
-        l10 = m01 / d0
-        l30 = m03 / d0
-        d1 = m11 - l10 * m01
-        if d1 > 0.0:
-            l31 = (m13 - l30 * m01) / d1
-            d3 = m33 - l30 * m03 - l31 * l31 * d1
-            if d3 > 0.0:
-                y1 = r1 - l10 * r0
-                y3 = r3 - l30 * r0 - l31 * y1
-                x3 = y3 / d3
-                x1 = y1 / d1 - l31 * x3
-                x0 = r0 / d0 - l10 * x1 - l30 * x3
-                return x0, x1, x2, x3
-    # Indefinite block (possible for a published model with errors): Cramer's rule.
+    if kind == RIGID_BODY:
+        s2, c2 = fm.sincos(q1)
+        return rb.structured_terms(d, c2, s2, (qd0, qd1))
+    s1, c1 = fm.sincos(q0)
+    s12, c12 = fm.sincos(q0 + q1)
+    return thesis_structured_terms(d, s1, c1, s12, c12, qd0, qd1)
+
+
+@njit(forceinline=True)
+def solve_ldl(m00, m01, m03, m11, m13, m22, m33, r0, r1, r2, r3):
+    """Solve ``M x = r`` for the structured symmetric SCARA ``M`` by LDL^T; ``(x0, x1, x2, x3, ok)``.
+
+    Joint 3 (index 2) decouples; joints (0, 1, 3) form a symmetric 3x3 block. Four reciprocals, no
+    branch (it vectorises); ``ok`` is False when the block is not positive definite, and then
+    ``x`` must be taken from :func:`solve_cramer` instead.
+    """
+    x2 = r2 * (1.0 / m22)
+    i0 = 1.0 / m00
+    l10 = m01 * i0
+    l30 = m03 * i0
+    d1 = m11 - l10 * m01
+    i1 = 1.0 / d1
+    l31 = (m13 - l30 * m01) * i1
+    d3 = m33 - l30 * m03 - l31 * l31 * d1
+    y1 = r1 - l10 * r0
+    y3 = r3 - l30 * r0 - l31 * y1
+    x3 = y3 * (1.0 / d3)
+    x1 = y1 * i1 - l31 * x3
+    x0 = r0 * i0 - l10 * x1 - l30 * x3
+    return x0, x1, x2, x3, (m00 > 0.0) & (d1 > 0.0) & (d3 > 0.0)
+
+
+@njit(forceinline=True)
+def solve_cramer(m00, m01, m03, m11, m13, m22, m33, r0, r1, r2, r3):
+    """Solve ``M x = r`` by Cramer's rule on the 3x3 block (for an indefinite block, possible for a
+    published model with errors). A singular ``M`` gives nan (never raises), which the simulator's
+    divergence check reports."""
+    x2 = r2 * (1.0 / m22)
     det = m00 * (m11 * m33 - m13 * m13) - m01 * (m01 * m33 - m13 * m03) + m03 * (m01 * m13 - m11 * m03)
-    if det == 0.0:
-        return math.nan, math.nan, math.nan, math.nan
-    x0 = (r0 * (m11 * m33 - m13 * m13) - m01 * (r1 * m33 - m13 * r3) + m03 * (r1 * m13 - m11 * r3)) / det
-    x1 = (m00 * (r1 * m33 - m13 * r3) - r0 * (m01 * m33 - m13 * m03) + m03 * (m01 * r3 - r1 * m03)) / det
-    x3 = (m00 * (m11 * r3 - r1 * m13) - m01 * (m01 * r3 - r1 * m03) + r0 * (m01 * m13 - m11 * m03)) / det
+    inv = math.nan if det == 0.0 else 1.0 / det
+    x0 = (r0 * (m11 * m33 - m13 * m13) - m01 * (r1 * m33 - m13 * r3) + m03 * (r1 * m13 - m11 * r3)) * inv
+    x1 = (m00 * (r1 * m33 - m13 * r3) - r0 * (m01 * m33 - m13 * m03) + m03 * (m01 * r3 - r1 * m03)) * inv
+    x3 = (m00 * (m11 * r3 - r1 * m13) - m01 * (m01 * r3 - r1 * m03) + r0 * (m01 * m13 - m11 * m03)) * inv
     return x0, x1, x2, x3
 
 
-@njit(inline="always")
+@njit(forceinline=True)
+def solve_structured(m00, m01, m03, m11, m13, m22, m33, r0, r1, r2, r3):
+    """Solve ``M x = r``: :func:`solve_ldl`, or :func:`solve_cramer` where the block is indefinite."""
+    x0, x1, x2, x3, ok = solve_ldl(m00, m01, m03, m11, m13, m22, m33, r0, r1, r2, r3)
+    if ok:
+        return x0, x1, x2, x3
+    return solve_cramer(m00, m01, m03, m11, m13, m22, m33, r0, r1, r2, r3)
+
+
+@njit(forceinline=True)
 def accel(kind, p, q, qd, f0, f1, f2, f3):
     """``qdd = M(q)^-1 (f - C(q, qd) qd - G(q))`` for the generalized force ``f``; a tuple."""
-    m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3 = structured_terms(kind, p, q, qd)
+    m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3 = structured_terms(kind, p[N_BASE:], q[0], q[1], qd[0], qd[1])
     return solve_structured(m00, m01, m03, m11, m13, m22, m33, f0 - h0, f1 - h1, f2 - h2, f3 - h3)
 
 
-@njit
-def matvec_plus(kind, p, q, qd, a, with_h, out):
-    """``out = M(q) a (+ C(q, qd) qd + G(q) if with_h)`` (the controllers' torque assembly)."""
-    m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3 = structured_terms(kind, p, q, qd)
-    out[0] = m00 * a[0] + m01 * a[1] + m03 * a[3]
-    out[1] = m01 * a[0] + m11 * a[1] + m13 * a[3]
-    out[2] = m22 * a[2]
-    out[3] = m03 * a[0] + m13 * a[1] + m33 * a[3]
-    if with_h:
-        out[0] += h0
-        out[1] += h1
-        out[2] += h2
-        out[3] += h3
+@njit(forceinline=True)
+def model_torque(kind, d, q0, q1, qd0, qd1, a, coriolis, gravity):
+    """The torque a model-based controller commands: ``u = M(q) a (+ C(q, qd) qd if coriolis)
+    (+ G(q) if gravity)``, a 4-tuple; ``a`` the commanded acceleration (4-tuple), ``d`` the
+    controller's model's derived coefficients. ``G(q) = h(q, 0)`` (the velocity terms vanish at
+    ``qd = 0``); with ``coriolis`` but not ``gravity`` the gravity part of ``h`` is taken out."""
+    m00, m01, m03, m11, m13, m22, m33, h0, h1, h2, h3 = structured_terms(kind, d, q0, q1, qd0, qd1)
+    g0, g1, g2, g3 = gravity_terms(kind, d, q0, q1)
+    u0 = m00 * a[0] + m01 * a[1] + m03 * a[3]
+    u1 = m01 * a[0] + m11 * a[1] + m13 * a[3]
+    u2 = m22 * a[2]
+    u3 = m03 * a[0] + m13 * a[1] + m33 * a[3]
+    if coriolis:
+        u0 += h0
+        u1 += h1
+        u2 += h2
+        u3 += h3
+    if coriolis != gravity:  # add G, or take it out of C qd + G
+        sgn = 1.0 if gravity else -1.0
+        u0 += sgn * g0
+        u1 += sgn * g1
+        u2 += sgn * g2
+        u3 += sgn * g3
+    return u0, u1, u2, u3
+
+
+@njit(forceinline=True)
+def gravity_terms(kind, d, q0, q1):
+    """``G(q)`` as a 4-tuple: ``h(q, qd = 0)`` of :func:`structured_terms`."""
+    t = structured_terms(kind, d, q0, q1, 0.0, 0.0)
+    return t[7], t[8], t[9], t[10]
 
 
 # ----------------------------------------------------------------------------- array views of the model
@@ -159,7 +200,7 @@ def mass_matrix(kind, p, q, out):
     if kind == RIGID_BODY:
         rb.mass_matrix(p, q, out)
         return
-    m00, m01, m03, m11, m13, m22, m33, _, _, _, _ = thesis_structured_terms(p, q, q)
+    m00, m01, m03, m11, m13, m22, m33, _, _, _, _ = structured_terms(kind, p[N_BASE:], q[0], q[1], 0.0, 0.0)
     out[:, :] = 0.0
     out[0, 0] = m00
     out[0, 1] = m01
@@ -176,13 +217,9 @@ def mass_matrix(kind, p, q, out):
 @njit
 def gravity(kind, p, q, out):
     """G(q) for model ``kind`` into ``out`` (4,)."""
-    if kind == RIGID_BODY:
-        rb.gravity(p, q, out)
-        return
-    out[0] = 0.0
-    out[1] = 0.0
-    out[2] = p[_TH + 12]  # g (m3/2 + m4), see thesis_derived_coefficients
-    out[3] = 0.0
+    g = gravity_terms(kind, p[N_BASE:], q[0], q[1])
+    for i in range(4):
+        out[i] = g[i]
 
 
 @njit
@@ -191,7 +228,7 @@ def coriolis(kind, p, q, qd, out):
     if kind == RIGID_BODY:
         rb.coriolis(p, q, qd, out)
         return
-    t = thesis_structured_terms(p, q, qd)
+    t = structured_terms(kind, p[N_BASE:], q[0], q[1], qd[0], qd[1])
     out[0] = t[7]
     out[1] = t[8]
     out[2] = 0.0
@@ -211,7 +248,9 @@ def forward(kind, p, q, qd, tau, qdd):
 @njit
 def inverse(kind, p, q, qd, qdd, tau):
     """Joint torques ``tau = M qdd + C qd + G`` into ``tau``."""
-    matvec_plus(kind, p, q, qd, qdd, True, tau)
+    u = model_torque(kind, p[N_BASE:], q[0], q[1], qd[0], qd[1], (qdd[0], qdd[1], qdd[2], qdd[3]), True, True)
+    for i in range(4):
+        tau[i] = u[i]
 
 
 # ----------------------------------------------------------------------------- batched wrappers

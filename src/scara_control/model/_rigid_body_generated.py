@@ -98,25 +98,24 @@ def derived_coefficients(p):
     ]
 
 
-@njit
-def structured_terms(p, q, qd):
+@njit(forceinline=True)
+def structured_terms(d, c2, s2, qd):
     """Non-zero entries of M (m00 m01 m03 m11 m13 m22 m33) and h = C qd + G (h0..h3), a tuple.
 
-    ``p`` is the extended parameter vector: ``p[13 + k]`` are the derived coefficients.
+    ``d``: the derived coefficients (:func:`derived_coefficients`, stored at ``p[13:]``); ``c2, s2``:
+    cos and sin of q2 (the caller evaluates them); ``qd``: the joint velocities.
     """
-    c2 = math.cos(q[1])
-    s2 = math.sin(q[1])
     return (
-        p[13]*c2 + p[14],
-        p[15]*c2 + p[16],
-        p[17],
-        p[16],
-        p[17],
-        p[18],
-        p[17],
-        p[19]*s2*qd[0]*qd[1] + p[20]*s2*qd[1]*qd[1],
-        p[15]*s2*qd[0]*qd[0],
-        p[21],
+        d[0]*c2 + d[1],
+        d[2]*c2 + d[3],
+        d[4],
+        d[3],
+        d[4],
+        d[5],
+        d[4],
+        d[6]*s2*qd[0]*qd[1] + d[7]*s2*qd[1]*qd[1],
+        d[2]*s2*qd[0]*qd[0],
+        d[8],
         0.0,
     )
 

@@ -192,16 +192,16 @@ def _emit_structured(outputs: list, syms: dict) -> list[str]:
     ]
     for c in coeffs:
         lines.append(f"        {printer.doprint(c.xreplace(psub))},")
-    lines += ["    ]", "", "", "@njit", "def structured_terms(p, q, qd):",
+    lines += ["    ]", "", "", '@njit(forceinline=True)', "def structured_terms(d, c2, s2, qd):",
               '    """Non-zero entries of M (m00 m01 m03 m11 m13 m22 m33) and h = C qd + G (h0..h3), a tuple.',
               "",
-              f"    ``p`` is the extended parameter vector: ``p[{N_BASE} + k]`` are the derived coefficients.",
+              "    ``d``: the derived coefficients (:func:`derived_coefficients`, stored at "
+              f"``p[{N_BASE}:]``); ``c2, s2``:",
+              "    cos and sin of q2 (the caller evaluates them); ``qd``: the joint velocities.",
               '    """',
-              "    c2 = math.cos(q[1])",
-              "    s2 = math.sin(q[1])",
               "    return ("]
     for terms in polys:
-        text = " + ".join("*".join([f"p[{N_BASE + k}]", *f]) for k, f in terms) if terms else "0.0"
+        text = " + ".join("*".join([f"d[{k}]", *f]) for k, f in terms) if terms else "0.0"
         lines.append(f"        {text},")
     lines += ["    )", "", "", f"N_DERIVED = {len(coeffs)}"]
     return lines

@@ -2,10 +2,12 @@
 
 The runs differ in any per-run quantity - plant parameters (same model kind), controller gains
 and internal model (same control law), perturbations, initial state - and share the reference,
-the timing and the control law. The compiled single-run kernel runs each with recording off and
-keeps only the streaming metrics of docs/metrics.md, so memory does not grow with the horizon.
-Runs are spread over threads: the compiled kernels release the GIL, so no separate parallel
-kernel has to be compiled. ``keep_series=True`` records every run and returns full
+the timing and the control law. The batch kernel (:func:`scara_control.sim._kernels.run_block`)
+advances them in blocks of ``LANES`` runs in lock-step, vectorised across runs, with recording off
+and only the streaming metrics of docs/metrics.md, so memory does not grow with the horizon; a run
+that diverges stops (and reports why and when) while the others of its block go on. Blocks are
+spread over threads: the kernels release the GIL. ``kernel="scalar"`` runs the single-run kernel
+on each run instead (the same numbers). ``keep_series=True`` records every run and returns full
 :class:`Result` objects as well.
 """
 
@@ -20,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from scara_control.control.controllers import CompiledController
+from scara_control.control.controllers import CompiledController, pack_row, stack_packs
 from scara_control.metrics import streaming as MK
 from scara_control.metrics.compute import MetricOptions, check_steady_window
 from scara_control.model.dynamics import DynamicsModel
@@ -30,7 +32,6 @@ from scara_control.sim.options import SimOptions
 from scara_control.sim.perturbations import Perturbations
 from scara_control.sim.result import Result
 from scara_control.sim.simulate import (
-    INTEGRATOR_CODES,
     SimulationError,
     check_friction_stiffness,
     initial_state,
@@ -38,7 +39,10 @@ from scara_control.sim.simulate import (
     simulate,
 )
 
-__all__ = ["simulate_batch", "BatchResult"]
+__all__ = ["simulate_batch", "BatchResult", "KERNELS"]
+
+KERNELS = ("soa", "scalar")
+"""Batch kernels: the structure-of-arrays kernel vectorised across runs, and the single-run one."""
 
 
 @dataclass(frozen=True)
@@ -115,6 +119,7 @@ def simulate_batch(
     perturbations: Perturbations | Sequence[Perturbations] | None = None,
     keep_series: bool = False,
     n_threads: int | None = None,
+    kernel: str = "soa",
 ) -> BatchResult:
     """Run ``n`` simulations and return their metrics (:class:`BatchResult`).
 
@@ -126,6 +131,11 @@ def simulate_batch(
     ``metrics`` as :func:`~scara_control.metrics.compute_metrics` (the high-frequency power
     fraction needs series: it is NaN unless ``keep_series``). ``n_threads``: worker threads
     (default: the number of CPUs).
+
+    ``kernel``: ``"soa"`` (default) advances the runs in blocks of ``LANES`` in lock-step, vectorised
+    across runs, each thread taking a contiguous share of the blocks; ``"scalar"`` runs the
+    single-run kernel on each run (one run per thread at a time), the path before the vectorised
+    kernel, kept for comparison and as a cross-check (both give the same numbers).
     """
     options = SimOptions() if options is None else options
     mopts = MetricOptions() if metrics is None else metrics
@@ -154,7 +164,6 @@ def simulate_batch(
     for i, c in enumerate(ctrls):
         if not isinstance(c, CompiledController):
             raise SimulationError(f"controller[{i}] must be a built-in controller for the batch path")
-    ref_pack = ctrls[0].pack()
     law = ctrls[0].law_signature()
     for i, c in enumerate(ctrls):
         if c.law_signature() != law:
@@ -164,6 +173,8 @@ def simulate_batch(
     for i, pt in enumerate(perts):
         if pt is not None and not isinstance(pt, Perturbations):
             raise SimulationError(f"perturbations[{i}] must be a Perturbations object or None")
+    if kernel not in KERNELS:
+        raise SimulationError(f"kernel must be one of {KERNELS}, got {kernel!r}")
     integrator = options.integrator
     if integrator == "adaptive":
         raise SimulationError("simulate_batch needs a fixed-step integrator ('rk4' or 'euler')")
@@ -199,33 +210,40 @@ def simulate_batch(
         meta["wall_time_s"] = time.perf_counter() - wall
         return BatchResult(values, status, fail, MK.METRIC_NAMES, meta, results)
 
-    packs = [c.pack() for c in ctrls]
-    P = np.ascontiguousarray([p.params for p in plants])
-    GAINS = np.ascontiguousarray([pk.gains for pk in packs])
-    MP = np.ascontiguousarray([pk.mp for pk in packs])
-    FZ_N = np.ascontiguousarray([pk.fz_N for pk in packs])
-    FZ_K1 = np.ascontiguousarray([pk.fz_K1 for pk in packs])
-    FZ_K2 = np.ascontiguousarray([pk.fz_K2 for pk in packs])
+    plants_pack = SK.Plants(plants[0].kind, np.ascontiguousarray([p.params for p in plants]), PERT, X0)
+    ctrl_pack = stack_packs([c.pack() for c in ctrls])
+    spec = SK.MetricSpec(True, float(t_ss_v), np.ascontiguousarray(band_v, dtype=np.float64))
     out = np.full((n, MK.N_METRICS, 4), np.nan)
     st = np.zeros((n, 3))
-    state0 = ctrls[0].initial_state()
-    empty_t, empty_4 = np.empty(0), np.empty((0, 4))
-    pk0 = ref_pack
+    args = (plants_pack, ctrl_pack, pr.timing(), pr.limits(), pr.reference(), spec, _NO_RECORD, out, st)
+    workers = max(1, min(int(n_threads or os.cpu_count() or 1), n))
+    if kernel == "soa":
+        # Contiguous shares of whole blocks, one per thread; the kernel releases the GIL.
+        n_blocks = -(-n // SK.LANES)
+        edges = [min(n, SK.LANES * (n_blocks * w // workers)) for w in range(workers + 1)]
 
-    def one(i: int) -> None:
-        # The single-run kernel with recording off and metrics on; it releases the GIL, so the
-        # threads run in parallel (no separate parallel kernel to compile).
-        SK.run(plants[0].kind, P[i], PERT[i], INTEGRATOR_CODES[integrator], pr.dt, pr.n_sub, pr.Tc, pr.t0,
-               pk0.codes, GAINS[i], MP[i], pk0.fz_centers, pk0.fz_sigmas, pk0.fz_peaks, pk0.fz_grid, pk0.fz_outmf,
-               FZ_N[i], FZ_K1[i], FZ_K2[i], pr.ref_q, pr.ref_qd, pr.ref_qdd, X0[i], state0, pr.qlo, pr.qhi,
-               pr.u_bound, empty_t, empty_4, empty_4, empty_4, empty_4, empty_4, True, t_ss_v, band_v, out[i], st[i])
+        def share(w: int) -> None:
+            if edges[w] < edges[w + 1]:
+                SK.run_block(*args, *SK.scratch(SK.LANES), edges[w], edges[w + 1])
 
-    workers = max(1, int(n_threads or os.cpu_count() or 1))
+        tasks = range(workers)
+    else:
+        # The single-run kernel (one lane, scalar code) on each run, with metrics on and recording off.
+
+        def share(i: int) -> None:
+            SK.run(plants_pack._replace(params=plants_pack.params[i:i + 1], pert=PERT[i:i + 1], x0=X0[i:i + 1]),
+                   pack_row(ctrl_pack, i), *args[2:7], out[i:i + 1], st[i:i + 1], *SK.scratch(1))
+
+        tasks = range(n)
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(one, range(n)))
+        list(pool.map(share, tasks))
     meta["wall_time_s"] = time.perf_counter() - wall
+    meta["kernel"] = kernel
     return BatchResult(out, st[:, 0].astype(np.int64), np.where(st[:, 0] == 0, np.nan, st[:, 1]),
                        MK.METRIC_NAMES, meta, None)
+
+
+_NO_RECORD = SK.Record(np.empty(0), *(np.empty((0, 4)) for _ in range(5)))
 
 
 def _series_batch(plants, ctrls, perts, reference, t_final, X0, options, n_threads) -> list[Result]:

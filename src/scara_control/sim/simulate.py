@@ -33,6 +33,8 @@ __all__ = ["simulate", "SimOptions", "INTEGRATORS", "BACKENDS", "SimulationError
 INTEGRATOR_CODES = {"euler": SK.INTEGRATOR_EULER, "rk4": SK.INTEGRATOR_RK4, "adaptive": -1}
 """Kernel code of each of :data:`~scara_control.sim.options.INTEGRATORS` (-1: not compiled)."""
 BACKENDS = ("auto", "compiled", "python")
+NO_METRICS = SK.MetricSpec(False, 0.0, np.zeros(4))
+"""The kernels' :class:`~scara_control.sim._kernels.MetricSpec` of a run that computes no metrics."""
 
 
 class SimulationError(ValueError):
@@ -46,6 +48,16 @@ class Prepared:
 
     __slots__ = ("options", "n", "n_sub", "dt", "Tc", "t0", "t_grid", "ref_q", "ref_qd", "ref_qdd",
                  "integrator", "qlo", "qhi", "u_bound")
+
+    def timing(self) -> SK.Timing:
+        """The kernels' :class:`~scara_control.sim._kernels.Timing` (fixed-step integrators only)."""
+        return SK.Timing(INTEGRATOR_CODES[self.integrator], self.dt, self.n_sub, self.Tc, self.t0)
+
+    def limits(self) -> SK.Limits:
+        return SK.Limits(self.qlo, self.qhi, self.u_bound)
+
+    def reference(self) -> SK.Reference:
+        return SK.Reference(self.ref_q, self.ref_qd, self.ref_qdd)
 
 
 def _duration(seconds: float) -> str:
@@ -211,16 +223,17 @@ def simulate(
     n = pr.n
     rec = {name: np.full((n, 4), np.nan) for name in ("q", "qd", "u", "s", "k")}
     rec_t = np.full(n, np.nan)
-    status = np.zeros(3)
+    status = np.zeros((1, 3))
     wall = time.perf_counter()
     if use_compiled:
-        SK.run(plant.kind, plant.params, pert, INTEGRATOR_CODES[integrator], pr.dt, pr.n_sub, pr.Tc, pr.t0,
-               *controller.pack(), pr.ref_q, pr.ref_qd, pr.ref_qdd, x0, controller.initial_state(),
-               pr.qlo, pr.qhi, pr.u_bound, rec_t, rec["q"], rec["qd"], rec["u"], rec["s"], rec["k"],
-               False, 0.0, np.zeros(4), np.zeros((1, 4)), status)
+        SK.run(SK.Plants(plant.kind, plant.params[None], pert[None], x0[None]), controller.pack(), pr.timing(),
+               pr.limits(), pr.reference(), NO_METRICS, SK.Record(rec_t, rec["q"], rec["qd"], rec["u"], rec["s"],
+                                                                  rec["k"]),
+               np.zeros((1, 1, 4)), status, *SK.scratch(1))
     else:
-        _python_loop(plant, controller, pr, x0, pert, options.rtol, options.atol, rec_t, rec, status)
+        _python_loop(plant, controller, pr, x0, pert, options.rtol, options.atol, rec_t, rec, status[0])
     wall = time.perf_counter() - wall
+    status = status[0]
 
     code = int(status[0])
     m = int(status[2]) if code == SK.STATUS_OK else int(status[2]) + 1  # keep the failing sample
@@ -273,14 +286,14 @@ def _python_loop(plant, controller, pr, x0, pert, rtol, atol, rec_t, rec, status
     qm, qdm = np.empty(4), np.empty(4)
     u_app, u_prev, u_delayed = np.zeros(4), np.zeros(4), np.zeros(4)
     dnoise = np.zeros(4)
-    stages = tuple(np.empty(4) for _ in range(5))
+    W, mt, aux = SK.scratch(1)
     delay = pert[SK.PT_DELAY] > 0
     integ = INTEGRATOR_CODES[pr.integrator]
-    SK.seed_noise(int(pert[SK.PT_SEED]))
+    SK.seed_noise(int(pert[SK.PT_SEED]), mt, aux)
     status[0], status[1], status[2] = SK.STATUS_OK, math.nan, 0
     for i in range(pr.n):
         t = pr.t0 + i * pr.Tc
-        SK.measure(pert, q, qd, qm, qdm)
+        SK.measure(pert, q, qd, qm, qdm, W, mt, aux)
         out = controller.step(t, qm.copy(), qdm.copy(), _RefView(pr.ref_q[i], pr.ref_qd[i], pr.ref_qdd[i]), state)
         if not isinstance(out, ControlStep):
             if isinstance(out, tuple) and len(out) == 2:
@@ -312,23 +325,23 @@ def _python_loop(plant, controller, pr, x0, pert, rtol, atol, rec_t, rec, status
         status[2] = i + 1
         if i < pr.n - 1:
             if integ >= 0:
-                SK.integrate_interval(plant.kind, plant.params, pert, integ, t, pr.dt, pr.n_sub, q, qd, u_app, dnoise,
-                                      *stages)
+                SK.integrate_interval(plant.kind, plant.params, pert, integ, t, pr.dt, pr.n_sub, q, qd, u_app,
+                                      dnoise, W)
             else:
                 x = _adaptive_interval(plant, pert, t, pr.Tc, pr.dt, np.concatenate([q, qd]), u_app.copy(),
-                                       dnoise.copy(), rtol, atol)
+                                       dnoise.copy(), rtol, atol, W)
                 q[:], qd[:] = x[:4], x[4:]
-            SK.advance_noise(pert, pr.Tc, dnoise)
+            SK.advance_noise(pert, pr.Tc, dnoise, W, mt, aux)
 
 
-def _adaptive_interval(plant, pert, t, Tc, max_step, x, u, dnoise, rtol, atol) -> np.ndarray:
+def _adaptive_interval(plant, pert, t, Tc, max_step, x, u, dnoise, rtol, atol, W) -> np.ndarray:
     from scipy.integrate import solve_ivp
 
     qdd = np.empty(4)
 
     def f(tt: float, xx: np.ndarray) -> np.ndarray:
         SK.rhs(plant.kind, plant.params, pert, tt, np.ascontiguousarray(xx[:4]), np.ascontiguousarray(xx[4:]), u,
-               dnoise, qdd)
+               dnoise, qdd, W)
         return np.concatenate([xx[4:], qdd])
 
     sol = solve_ivp(f, (t, t + Tc), x, method="DOP853", rtol=rtol, atol=atol, max_step=max_step)
