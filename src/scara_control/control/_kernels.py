@@ -101,10 +101,14 @@ def _advance_state(W, L, r, cb, t, qr):
     W[_state(W, L, r, cb, ST_TPREV)] = t
     # one call per joint: constant indices (a loop over joints with tuple indexing stays a loop and
     # keeps the lanes from vectorising; the same below)
-    _advance_joint(W, L, r, cb, 0, h, qr[0])
-    _advance_joint(W, L, r, cb, 1, h, qr[1])
-    _advance_joint(W, L, r, cb, 2, h, qr[2])
-    _advance_joint(W, L, r, cb, 3, h, qr[3])
+    if L == 1:  # a single run: one copy in a loop (the copies are for vectorising lanes)
+        for j in range(4):
+            _advance_joint(W, L, r, cb, j, h, qr[j])
+    else:
+        _advance_joint(W, L, r, cb, 0, h, qr[0])
+        _advance_joint(W, L, r, cb, 1, h, qr[1])
+        _advance_joint(W, L, r, cb, 2, h, qr[2])
+        _advance_joint(W, L, r, cb, 3, h, qr[3])
 
 
 @njit(forceinline=True)
@@ -122,10 +126,14 @@ def _advance_joint(W, L, r, cb, j, h, qr_j):
 @njit(forceinline=True)
 def _surface(W, L, r, cb, qr, qdr, kind):
     """``s`` of every joint (surface ``kind``) into ``CB_S`` and the stored previous ``s``."""
-    _surface_joint(W, L, r, cb, 0, qr[0], qdr[0], kind)
-    _surface_joint(W, L, r, cb, 1, qr[1], qdr[1], kind)
-    _surface_joint(W, L, r, cb, 2, qr[2], qdr[2], kind)
-    _surface_joint(W, L, r, cb, 3, qr[3], qdr[3], kind)
+    if L == 1:  # a single run: one copy in a loop (the copies are for vectorising lanes)
+        for j in range(4):
+            _surface_joint(W, L, r, cb, j, qr[j], qdr[j], kind)
+    else:
+        _surface_joint(W, L, r, cb, 0, qr[0], qdr[0], kind)
+        _surface_joint(W, L, r, cb, 1, qr[1], qdr[1], kind)
+        _surface_joint(W, L, r, cb, 2, qr[2], qdr[2], kind)
+        _surface_joint(W, L, r, cb, 3, qr[3], qdr[3], kind)
 
 
 @njit(forceinline=True)
@@ -139,10 +147,14 @@ def _surface_joint(W, L, r, cb, j, qr_j, qdr_j, kind):
 @njit(forceinline=True)
 def _sliding_acceleration(W, L, r, cb, qr, qdr, qddr, surface, reach):
     """``a = qdd_d + v + r(s)`` (:func:`.law.sliding_mode`) with the law's reaching term ``reach``, into ``CB_U``."""
-    _sliding_joint(W, L, r, cb, 0, qr[0], qdr[0], qddr[0], surface, reach)
-    _sliding_joint(W, L, r, cb, 1, qr[1], qdr[1], qddr[1], surface, reach)
-    _sliding_joint(W, L, r, cb, 2, qr[2], qdr[2], qddr[2], surface, reach)
-    _sliding_joint(W, L, r, cb, 3, qr[3], qdr[3], qddr[3], surface, reach)
+    if L == 1:  # a single run: one copy in a loop (the copies are for vectorising lanes)
+        for j in range(4):
+            _sliding_joint(W, L, r, cb, j, qr[j], qdr[j], qddr[j], surface, reach)
+    else:
+        _sliding_joint(W, L, r, cb, 0, qr[0], qdr[0], qddr[0], surface, reach)
+        _sliding_joint(W, L, r, cb, 1, qr[1], qdr[1], qddr[1], surface, reach)
+        _sliding_joint(W, L, r, cb, 2, qr[2], qdr[2], qddr[2], surface, reach)
+        _sliding_joint(W, L, r, cb, 3, qr[3], qdr[3], qddr[3], surface, reach)
 
 
 @njit(forceinline=True)
@@ -159,8 +171,11 @@ def _sliding_joint(W, L, r, cb, j, qr_j, qdr_j, qddr_j, surface, reach):
 @njit(inline="always")  # numba-inlined: its loops over lanes must see the constant stride
 def _sliding_lanes(W, L, nl, cb, qr, qdr, qddr, surface, reach):
     """:func:`_sliding_acceleration` for every lane, one loop per reaching law (``reach`` is then a
-    constant inside each loop, which vectorises)."""
-    if reach == REACH_CONSTANT:
+    constant inside each loop, which vectorises). A single run (``L == 1``) takes one copy with the
+    law chosen at run time (a predictable branch; the copies would only cost compile time)."""
+    if L == 1:
+        _sliding_acceleration(W, L, 0, cb, qr, qdr, qddr, surface, reach)
+    elif reach == REACH_CONSTANT:
         for r in range(nl):
             _sliding_acceleration(W, L, r, cb, qr, qdr, qddr, surface, REACH_CONSTANT)
     elif reach == REACH_CONST_PROP:
@@ -224,10 +239,14 @@ def _proportional_gain_lanes(W, L, nl, cb, fuzzy, pack):
 
 @njit(forceinline=True)
 def _computed_torque_acceleration(W, L, r, cb, qr, qdr, qddr):
-    _computed_torque_joint(W, L, r, cb, 0, qr[0], qdr[0], qddr[0])
-    _computed_torque_joint(W, L, r, cb, 1, qr[1], qdr[1], qddr[1])
-    _computed_torque_joint(W, L, r, cb, 2, qr[2], qdr[2], qddr[2])
-    _computed_torque_joint(W, L, r, cb, 3, qr[3], qdr[3], qddr[3])
+    if L == 1:  # a single run: one copy in a loop (the copies are for vectorising lanes)
+        for j in range(4):
+            _computed_torque_joint(W, L, r, cb, j, qr[j], qdr[j], qddr[j])
+    else:
+        _computed_torque_joint(W, L, r, cb, 0, qr[0], qdr[0], qddr[0])
+        _computed_torque_joint(W, L, r, cb, 1, qr[1], qdr[1], qddr[1])
+        _computed_torque_joint(W, L, r, cb, 2, qr[2], qdr[2], qddr[2])
+        _computed_torque_joint(W, L, r, cb, 3, qr[3], qdr[3], qddr[3])
 
 
 @njit(forceinline=True)
@@ -253,10 +272,14 @@ def _model_torque(W, L, r, cb, model, coriolis, gravity):
 def _pid_torque(W, L, r, cb, qr, qdr, model, gravity):
     d = load13(W, L, r, cb + CB_MP + dyn.N_BASE)
     g = dyn.gravity_terms(model, d, W[at(cb + CB_QM, L, r)], W[at(cb + CB_QM + 1, L, r)])
-    _pid_joint(W, L, r, cb, 0, qr[0], qdr[0], g[0], gravity)
-    _pid_joint(W, L, r, cb, 1, qr[1], qdr[1], g[1], gravity)
-    _pid_joint(W, L, r, cb, 2, qr[2], qdr[2], g[2], gravity)
-    _pid_joint(W, L, r, cb, 3, qr[3], qdr[3], g[3], gravity)
+    if L == 1:  # a single run: one copy in a loop (the copies are for vectorising lanes)
+        for j in range(4):
+            _pid_joint(W, L, r, cb, j, qr[j], qdr[j], g[j], gravity)
+    else:
+        _pid_joint(W, L, r, cb, 0, qr[0], qdr[0], g[0], gravity)
+        _pid_joint(W, L, r, cb, 1, qr[1], qdr[1], g[1], gravity)
+        _pid_joint(W, L, r, cb, 2, qr[2], qdr[2], g[2], gravity)
+        _pid_joint(W, L, r, cb, 3, qr[3], qdr[3], g[3], gravity)
 
 
 @njit(forceinline=True)
@@ -288,7 +311,9 @@ def controller_lanes(W, L, nl, cb, pack, t, qr, qdr, qddr):
     for r in range(nl):
         _advance_state(W, L, r, cb, t, qr)
     if law_code == LAW_PID:
-        if model == dyn.RIGID_BODY:
+        if L == 1:  # a single run: one copy, the model chosen at run time (see _sliding_lanes)
+            _pid_torque(W, L, 0, cb, qr, qdr, model, gravity)
+        elif model == dyn.RIGID_BODY:
             for r in range(nl):
                 _pid_torque(W, L, r, cb, qr, qdr, dyn.RIGID_BODY, gravity)
         else:
@@ -300,7 +325,9 @@ def controller_lanes(W, L, nl, cb, pack, t, qr, qdr, qddr):
             _computed_torque_acceleration(W, L, r, cb, qr, qdr, qddr)
     else:
         surface = codes[C_SURFACE]
-        if surface == SURFACE_PD:
+        if L == 1:
+            _surface(W, L, 0, cb, qr, qdr, surface)
+        elif surface == SURFACE_PD:
             for r in range(nl):
                 _surface(W, L, r, cb, qr, qdr, SURFACE_PD)
         elif surface == SURFACE_PI:
@@ -311,7 +338,9 @@ def controller_lanes(W, L, nl, cb, pack, t, qr, qdr, qddr):
                 _surface(W, L, r, cb, qr, qdr, SURFACE_PID)
         _proportional_gain_lanes(W, L, nl, cb, codes[C_FUZZY], pack)
         _sliding_lanes(W, L, nl, cb, qr, qdr, qddr, surface, codes[C_REACH])
-    if model == dyn.RIGID_BODY:
+    if L == 1:
+        _model_torque(W, L, 0, cb, model, coriolis, gravity)
+    elif model == dyn.RIGID_BODY:
         for r in range(nl):
             _model_torque(W, L, r, cb, dyn.RIGID_BODY, coriolis, gravity)
     else:

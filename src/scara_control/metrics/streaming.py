@@ -160,10 +160,14 @@ def metrics_update(W, L, r, mb, t, e, ed, s, u, t_ss, band, on):
     dtk = t - t_prev
     first = n == 0.0
     steady = t >= t_ss
-    _update_joint(W, L, r, mb, 0, t, t_prev, dtk, first, steady, on, e[0], ed[0], s[0], u[0], band[0])
-    _update_joint(W, L, r, mb, 1, t, t_prev, dtk, first, steady, on, e[1], ed[1], s[1], u[1], band[1])
-    _update_joint(W, L, r, mb, 2, t, t_prev, dtk, first, steady, on, e[2], ed[2], s[2], u[2], band[2])
-    _update_joint(W, L, r, mb, 3, t, t_prev, dtk, first, steady, on, e[3], ed[3], s[3], u[3], band[3])
+    if L == 1:  # a single run: one copy in a loop (the copies are for vectorising lanes)
+        for j in range(4):
+            _update_joint(W, L, r, mb, j, t, t_prev, dtk, first, steady, on, e[j], ed[j], s[j], u[j], band[j])
+    else:
+        _update_joint(W, L, r, mb, 0, t, t_prev, dtk, first, steady, on, e[0], ed[0], s[0], u[0], band[0])
+        _update_joint(W, L, r, mb, 1, t, t_prev, dtk, first, steady, on, e[1], ed[1], s[1], u[1], band[1])
+        _update_joint(W, L, r, mb, 2, t, t_prev, dtk, first, steady, on, e[2], ed[2], s[2], u[2], band[2])
+        _update_joint(W, L, r, mb, 3, t, t_prev, dtk, first, steady, on, e[3], ed[3], s[3], u[3], band[3])
     _put(W, _sc(mb, S_COUNT_SS, L, r), W[_sc(mb, S_COUNT_SS, L, r)] + 1.0, on & steady)
     _put(W, _sc(mb, S_T_FIRST, L, r), t, on & first)
     _put(W, _sc(mb, S_T_PREV, L, r), t, on)

@@ -6,7 +6,8 @@ sample it measures, calls the controllers (:func:`scara_control.control._kernels
 actuates, checks for divergence, updates the streaming metrics, then integrates the plants over
 the control period with the torque held. It is compiled twice, with a constant lane count:
 
-* :func:`run`, ``L = 1``: one run, with recording (``simulate``), or without (the scalar batch path);
+* :func:`run`, ``L = 1``: one run, recorded (``simulate``); :func:`run_metrics` the same without
+  recording and with the streaming metrics (the scalar batch path);
 * :func:`run_block`, ``L = LANES``: runs ``lo..hi`` of a batch in blocks of ``LANES``; each loop
   over the lanes is straight-line code that LLVM vectorises across runs (``simulate_batch``).
 
@@ -167,6 +168,16 @@ def neutral_perturbations() -> np.ndarray:
     return pert
 
 
+def no_record() -> Record:
+    """The ``rec`` of a kernel call that records nothing."""
+    return Record(np.empty(0), *(np.empty((0, 4)) for _ in range(5)))
+
+
+def no_metrics() -> tuple[MetricSpec, np.ndarray]:
+    """The ``spec`` and ``out`` of a kernel call that computes no metrics."""
+    return MetricSpec(False, 0.0, np.zeros(4)), np.zeros((1, 1, 4))
+
+
 def scratch(lanes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scratch for a kernel call of ``lanes`` lanes: ``W`` and the noise generators' state."""
     return (np.zeros(N_W * lanes), *rng.new_state(lanes))
@@ -289,9 +300,14 @@ def _apply_lane(W, L, r, i, t, Tc, qr, qdr, qlo, qhi, u_bound, metrics_on, t_ss,
 @njit(forceinline=True)
 def _disturbance_lane(W, L, r, t, dt, with_sine):
     """The disturbance at the RK4 stage times ``t, t + dt/2, t + dt`` into ``SB_D``."""
-    _disturbance_at(W, L, r, 0, t, with_sine)
-    _disturbance_at(W, L, r, 1, t + 0.5 * dt, with_sine)
-    _disturbance_at(W, L, r, 2, t + 1.0 * dt, with_sine)
+    if L == 1:  # a single run: one copy in a loop (the copies are for vectorising lanes)
+        for c in range(3):
+            for j in range(4):
+                _disturbance_joint(W, L, r, c, j, t + (0.5 * c) * dt, with_sine)
+    else:
+        _disturbance_at(W, L, r, 0, t, with_sine)
+        _disturbance_at(W, L, r, 1, t + 0.5 * dt, with_sine)
+        _disturbance_at(W, L, r, 2, t + 1.0 * dt, with_sine)
 
 
 @njit(forceinline=True)
@@ -391,7 +407,9 @@ def _stage_lanes(W, L, nl, kind, c, coulomb):
     """The stage accelerations of every lane (one loop per model kind and friction model, so that
     both are constants inside it), with the Cramer fix-up where needed."""
     bad = 0
-    if kind == dyn.RIGID_BODY:
+    if L == 1:  # a single run: one copy, model and friction chosen at run time (see control/_kernels)
+        bad = _stage_accel(W, L, 0, kind, c, coulomb)
+    elif kind == dyn.RIGID_BODY:
         if coulomb:
             for r in range(nl):
                 bad += _stage_accel(W, L, r, dyn.RIGID_BODY, c, True)
@@ -415,7 +433,9 @@ def _plant_step(W, L, nl, kind, integrator, t, dt, disturbed, with_sine, coulomb
     """One plant step of ``dt`` from ``t`` for every lane: classical RK4 (or explicit Euler) with the
     torque held, written as a loop over its stages so that the plant appears once per model kind."""
     if disturbed:
-        if with_sine:
+        if L == 1:
+            _disturbance_lane(W, L, 0, t, dt, with_sine)
+        elif with_sine:
             for r in range(nl):
                 _disturbance_lane(W, L, r, t, dt, True)
         else:
@@ -494,18 +514,21 @@ def _load_lane(W, L, r, plants, ctrl, i, mt, aux):
 
 
 @njit(inline="always")  # numba-inlined: its loops over lanes must see the constant stride
-def _simulate_block(L, nl, plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux, i0, n_real):
+def _simulate_block(L, nl, plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux, i0, n_real,
+                    with_metrics, with_record):
     """Runs ``i0 .. i0 + n_real - 1`` (``n_real <= L``; the other lanes repeat run ``i0``) over the
-    whole reference; see the module docstring. Records into ``rec`` if it has a row per sample."""
+    whole reference; see the module docstring. ``with_metrics``, ``with_record``: constants of the
+    caller (so that each entry point compiles only its own path): update the streaming metrics
+    (``spec``) into ``out``; record into ``rec`` (it must have a row per sample)."""
     kind, _, pert, _ = plants
     integrator, dt, n_sub, Tc, t0 = timing
     qlo4 = (limits.qlo[0], limits.qlo[1], limits.qlo[2], limits.qlo[3])
     qhi4 = (limits.qhi[0], limits.qhi[1], limits.qhi[2], limits.qhi[3])
     u_bound = limits.u_bound
-    metrics_on, t_ss = spec.on, spec.t_ss
+    metrics_on, t_ss = with_metrics, spec.t_ss
     band = (spec.band[0], spec.band[1], spec.band[2], spec.band[3])
     n = ref.q.shape[0]
-    record = rec.t.shape[0] == n
+    record = with_record
     sensor = disturbed = with_sine = dnoise = coulomb = quantised = False
     for r in range(nl):
         i = i0 + (r if r < n_real else 0)
@@ -525,7 +548,9 @@ def _simulate_block(L, nl, plants, ctrl, timing, limits, ref, spec, rec, out, st
         if sensor:
             for r in range(nl):
                 _draw_sensor(W, L, r, mt, aux)
-        if quantised:
+        if L == 1:
+            _measure_lane(W, L, 0, quantised)
+        elif quantised:
             for r in range(nl):
                 _measure_lane(W, L, r, True)
         else:
@@ -568,10 +593,19 @@ def _simulate_block(L, nl, plants, ctrl, timing, limits, ref, spec, rec, out, st
 
 @njit
 def run(plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux):
-    """Row 0 of the packs, one lane (``W``: ``N_W`` floats, ``mt, aux``: one generator); records
-    into ``rec`` if it has a row per sample, metrics into ``out[0]`` if ``spec.on``; ``status[0]``
-    receives ``(code, time of failure, samples completed)``."""
-    _simulate_block(1, 1, plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux, 0, 1)
+    """Row 0 of the packs, one lane (``W``: ``N_W`` floats, ``mt, aux``: one generator), recorded
+    into ``rec`` (a row per sample); ``status[0]`` receives ``(code, time of failure, samples
+    completed)``. What :func:`~scara_control.sim.simulate.simulate` runs."""
+    _simulate_block(1, 1, plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux, 0, 1,
+                    False, True)
+
+
+@njit
+def run_metrics(plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux):
+    """As :func:`run`, without recording, with the streaming metrics of ``spec`` into ``out[0]``
+    (the batch's ``kernel="scalar"``, one run at a time)."""
+    _simulate_block(1, 1, plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux, 0, 1,
+                    True, False)
 
 
 @njit
@@ -585,8 +619,8 @@ def run_block(plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, 
     ``LANES`` is the constant that proves the lanes independent."""
     lanes = W.shape[0] // N_W
     for i0 in range(lo, hi, LANES):
-        _simulate_block(LANES, lanes, plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux, i0,
-                        min(LANES, hi - i0))
+        _simulate_block(LANES, lanes, plants, ctrl, timing, limits, ref, spec, rec, out, status, W, mt, aux,
+                        i0, min(LANES, hi - i0), True, False)
 
 
 # ---------------------------------------------------------------- L = 1 pieces for the Python loop

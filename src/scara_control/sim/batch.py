@@ -215,7 +215,7 @@ def simulate_batch(
     spec = SK.MetricSpec(True, float(t_ss_v), np.ascontiguousarray(band_v, dtype=np.float64))
     out = np.full((n, MK.N_METRICS, 4), np.nan)
     st = np.zeros((n, 3))
-    args = (plants_pack, ctrl_pack, pr.timing(), pr.limits(), pr.reference(), spec, _NO_RECORD, out, st)
+    args = (plants_pack, ctrl_pack, pr.timing(), pr.limits(), pr.reference(), spec, SK.no_record(), out, st)
     workers = max(1, min(int(n_threads or os.cpu_count() or 1), n))
     if kernel == "soa":
         # Contiguous shares of whole blocks, one per thread; the kernel releases the GIL.
@@ -231,8 +231,9 @@ def simulate_batch(
         # The single-run kernel (one lane, scalar code) on each run, with metrics on and recording off.
 
         def share(i: int) -> None:
-            SK.run(plants_pack._replace(params=plants_pack.params[i:i + 1], pert=PERT[i:i + 1], x0=X0[i:i + 1]),
-                   pack_row(ctrl_pack, i), *args[2:7], out[i:i + 1], st[i:i + 1], *SK.scratch(1))
+            SK.run_metrics(plants_pack._replace(params=plants_pack.params[i:i + 1], pert=PERT[i:i + 1],
+                                                x0=X0[i:i + 1]),
+                           pack_row(ctrl_pack, i), *args[2:7], out[i:i + 1], st[i:i + 1], *SK.scratch(1))
 
         tasks = range(n)
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -241,9 +242,6 @@ def simulate_batch(
     meta["kernel"] = kernel
     return BatchResult(out, st[:, 0].astype(np.int64), np.where(st[:, 0] == 0, np.nan, st[:, 1]),
                        MK.METRIC_NAMES, meta, None)
-
-
-_NO_RECORD = SK.Record(np.empty(0), *(np.empty((0, 4)) for _ in range(5)))
 
 
 def _series_batch(plants, ctrls, perts, reference, t_final, X0, options, n_threads) -> list[Result]:

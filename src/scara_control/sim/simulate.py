@@ -33,8 +33,6 @@ __all__ = ["simulate", "SimOptions", "INTEGRATORS", "BACKENDS", "SimulationError
 INTEGRATOR_CODES = {"euler": SK.INTEGRATOR_EULER, "rk4": SK.INTEGRATOR_RK4, "adaptive": -1}
 """Kernel code of each of :data:`~scara_control.sim.options.INTEGRATORS` (-1: not compiled)."""
 BACKENDS = ("auto", "compiled", "python")
-NO_METRICS = SK.MetricSpec(False, 0.0, np.zeros(4))
-"""The kernels' :class:`~scara_control.sim._kernels.MetricSpec` of a run that computes no metrics."""
 
 
 class SimulationError(ValueError):
@@ -226,10 +224,10 @@ def simulate(
     status = np.zeros((1, 3))
     wall = time.perf_counter()
     if use_compiled:
+        spec, out = SK.no_metrics()
         SK.run(SK.Plants(plant.kind, plant.params[None], pert[None], x0[None]), controller.pack(), pr.timing(),
-               pr.limits(), pr.reference(), NO_METRICS, SK.Record(rec_t, rec["q"], rec["qd"], rec["u"], rec["s"],
-                                                                  rec["k"]),
-               np.zeros((1, 1, 4)), status, *SK.scratch(1))
+               pr.limits(), pr.reference(), spec, SK.Record(rec_t, rec["q"], rec["qd"], rec["u"], rec["s"], rec["k"]),
+               out, status, *SK.scratch(1))
     else:
         _python_loop(plant, controller, pr, x0, pert, options.rtol, options.atol, rec_t, rec, status[0])
     wall = time.perf_counter() - wall
