@@ -18,8 +18,11 @@ c. the plain-NumPy reference (benchmarks/numpy_reference.py) on a shorter horizo
 d. MuJoCo stepped from Python (exported MJCF, RK4, rigid-body physics): with our FSMC's
    ``step()`` (loop: controller.step -> data.ctrl -> mj_step, reference precomputed), with a
    constant torque (MuJoCo's own cost plus the Python loop), and ``mj_step(..., nstep)`` in C;
-e. ``simulate_batch`` of 1000 FSMC runs (quick: 100) with gains lam, Q and N drawn within +-20 %
-   of the thesis values, thesis plant, on all CPUs; and a smaller batch on one thread (scaling);
+e. ``simulate_batch`` of FSMC runs with gains lam, Q and N drawn within +-20 % of the thesis
+   values, thesis plant: the vectorised kernel (``kernel="soa"``) for 256 and 1000 runs (quick: 32
+   and 100) on 1 thread and on all CPUs, and the previous scalar path (``kernel="scalar"``, the
+   single-run kernel on each run) for 256 runs on all CPUs, whose ratio to the vectorised kernel
+   is the speed-up of vectorising across runs;
 f. ratios, all from this process.
 
 Per step means per RK4 step (one controller call each); the controller is also called at the
@@ -218,27 +221,30 @@ def batch_controllers(n: int, seed: int = 0) -> list[FuzzySMC]:
     return out
 
 
-def batch_case(name, plant, controllers, reference, t_final, n_threads=None) -> Case:
+def batch_case(name, plant, controllers, reference, t_final, n_threads=None, kernel="soa") -> Case:
     n = len(controllers)
     steps = round(t_final / DT)
 
     def once() -> dict:
         t = time.perf_counter()
-        b = simulate_batch(plant, controllers, reference, t_final, options=SimOptions(dt=DT), n_threads=n_threads)
+        b = simulate_batch(plant, controllers, reference, t_final, options=SimOptions(dt=DT), n_threads=n_threads,
+                           kernel=kernel)
         w = time.perf_counter() - t
         if int(b.ok.sum()) != n:
             raise RuntimeError(f"{n - int(b.ok.sum())} batch runs diverged")
         return {"s": b.meta["wall_time_s"], "call_s": w}
 
     # warm-up on a tiny batch (compilation); the Case's own warm-up then runs the full batch
-    simulate_batch(plant, controllers[:2], reference, 0.01, options=SimOptions(dt=DT), n_threads=n_threads)
+    simulate_batch(plant, controllers[:2], reference, 0.01, options=SimOptions(dt=DT), n_threads=n_threads,
+                   kernel=kernel)
     return Case(name, n * steps, once, t_final)
 
 
-def batch_summary(case: Case, n_runs: int, n_threads: int | None) -> dict:
+def batch_summary(case: Case, n_runs: int, n_threads: int | None, kernel: str) -> dict:
     d = case.summary()
     threads = n_threads or os.cpu_count() or 1
-    d.update({"n_runs": n_runs, "steps_per_run": case.steps // n_runs, "n_threads": threads, "runs_ok": n_runs,
+    d.update({"kernel": kernel, "n_runs": n_runs, "steps_per_run": case.steps // n_runs, "n_threads": threads,
+              "runs_ok": n_runs,
               "run_steps_per_s": case.steps / d["s"], "run_steps_per_s_best": case.steps / min(case.times),
               "run_steps_per_s_call": case.steps / d["call_s"],
               "us_per_run_step_per_thread": d["s"] * threads / case.steps * 1e6})
@@ -285,19 +291,29 @@ def main(argv: list[str] | None = None) -> int:
     mj_names = ("mujoco_fsmc_step_python", "mujoco_constant_torque_python", "mujoco_mj_step_nstep_c")
     mj = {n.removeprefix("mujoco_"): res[n] for n in mj_names if n in res}
     print("(e) batch ...", flush=True)
-    n_batch = 100 if quick else 1000
-    ctrls = batch_controllers(n_batch)
-    n_small = 20 if quick else 100
-    bcases = [batch_case("batch_thesis", thesis_plant, ctrls, ref, T_FULL),
-              batch_case("batch_thesis_1_thread", thesis_plant, ctrls[:n_small], ref, T_FULL, n_threads=1)]
+    n_big = 100 if quick else 1000
+    n_small = 32 if quick else 256
+    ctrls = batch_controllers(n_big)
+    threads = os.cpu_count() or 1
+    # (name, runs, threads, kernel): the vectorised kernel at two sizes on 1 and all threads, and the
+    # previous scalar path (the single-run kernel on each run) at the smaller size on all threads
+    plan = [(f"batch_soa_{n}_runs_{th}_thread{'s' if th > 1 else ''}", n, th, "soa")
+            for n in (n_small, n_big) for th in sorted({1, threads})]
+    plan.append((f"batch_scalar_{n_small}_runs_{threads}_threads", n_small, threads, "scalar"))
+    bcases = [batch_case(name, thesis_plant, ctrls[:n], ref, T_FULL, n_threads=th, kernel=k)
+              for name, n, th, k in plan]
     for c in bcases:
         c.once()
     for k in range(repeats):  # interleaved, as above
         for c in bcases:
             c.run()
         print(f"  round {k + 1}/{repeats} done", flush=True)
-    res["batch_thesis"] = batch_summary(bcases[0], n_batch, None)
-    res["batch_thesis_1_thread"] = batch_summary(bcases[1], n_small, 1)
+    for (name, n, th, kern), c in zip(plan, bcases, strict=True):
+        res[name] = batch_summary(c, n, th, kern)
+    big = f"batch_soa_{n_big}_runs_{threads}_thread{'s' if threads > 1 else ''}"
+    one = f"batch_soa_{n_big}_runs_1_thread"
+    scalar = f"batch_scalar_{n_small}_runs_{threads}_threads"
+    same_size = f"batch_soa_{n_small}_runs_{threads}_thread{'s' if threads > 1 else ''}"
 
     hc = flops.hand_count()
     peak = flops.machine_peak()
@@ -317,10 +333,11 @@ def main(argv: list[str] | None = None) -> int:
     for key, d in mj.items():
         ratios[f"compiled_rigid_vs_mujoco_{key}"] = d["us_per_step"] / cr
         ratios[f"compiled_thesis_vs_mujoco_{key}"] = d["us_per_step"] / ct
-    b = res["batch_thesis"]
-    b1 = res["batch_thesis_1_thread"]
+    b = res[big]
+    b1 = res[one]
     ratios["batch_parallel_speedup_vs_1_thread"] = b["run_steps_per_s"] / b1["run_steps_per_s"]
     ratios["batch_vs_single_run_steps_per_s"] = b["run_steps_per_s"] / (1e6 / ct)
+    ratios["batch_soa_vs_scalar_path"] = res[same_size]["run_steps_per_s"] / res[scalar]["run_steps_per_s"]
     res["ratios"] = ratios
     # the same ratios from the fastest repeat of each case (the least disturbed by the shared host)
     bt, br = res["compiled_thesis"]["us_per_step_min"], res["compiled_rigid"]["us_per_step_min"]
@@ -339,6 +356,8 @@ def main(argv: list[str] | None = None) -> int:
                              "met": ratios["compiled_thesis_vs_numpy"] >= TARGETS["ratio_numpy"]},
         "batch_run_steps_per_s>=1e7": {"measured": b["run_steps_per_s"],
                                        "met": b["run_steps_per_s"] >= TARGETS["batch_run_steps_per_s"]},
+        f"batch_{n_big}_runs_s<=4": {"measured": b["s"] * 1000 / n_big,
+                                     "met": b["s"] * 1000 / n_big <= TARGETS["batch_1000_runs_s"]},
     }
     if mj:
         r_mj = ratios["compiled_thesis_vs_mujoco_fsmc_step_python"]
@@ -365,9 +384,9 @@ def main(argv: list[str] | None = None) -> int:
         row(f"MuJoCo + our FSMC step() from Python ({t_short} s)", mj["fsmc_step_python"])
         row("MuJoCo + constant torque, Python loop", mj["constant_torque_python"])
         row("MuJoCo mj_step(nstep) in C", mj["mj_step_nstep_c"])
-    for key in ("batch_thesis", "batch_thesis_1_thread"):
-        bb = res[key]
-        print(f"batch {bb['n_runs']} runs x {bb['steps_per_run']} steps, {bb['n_threads']} thread(s): "
+    for name, *_ in plan:
+        bb = res[name]
+        print(f"batch ({bb['kernel']}) {bb['n_runs']} runs x {bb['steps_per_run']} steps, {bb['n_threads']} thread(s): "
               f"{bb['s']:.2f} s, {bb['run_steps_per_s']:.3g} run-steps/s, "
               f"{bb['us_per_run_step_per_thread']:.3f} us per run-step per thread; best "
               f"{bb['run_steps_per_s_best']:.3g} run-steps/s; {bb['runs_ok']} ok")

@@ -6,7 +6,10 @@ interpreted (JIT off) evaluations are the same numbers, and the compiled loop ve
 from __future__ import annotations
 
 import math
+import os
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -27,6 +30,12 @@ def _map_exp(x, out):
 def _map_sincos(x, s, c):
     for i in range(x.shape[0]):
         s[i], c[i] = fm.sincos(x[i])
+
+
+@njit
+def _map_sin_cos(x, s, c):
+    for i in range(x.shape[0]):
+        s[i], c[i] = fm.sin(x[i]), fm.cos(x[i])
 
 
 @njit
@@ -117,8 +126,10 @@ def test_sin_cos_edges_and_special_values():
     s, c = sincos_of(np.array([np.nan, np.inf, -np.inf, 2.0 * fm.TRIG_RANGE]))
     assert np.all(np.isnan(s)) and np.all(np.isnan(c))
     x = np.linspace(-3.0, 3.0, 101)
-    np.testing.assert_array_equal([fm.sin(v) for v in x], sincos_of(x)[0])
-    np.testing.assert_array_equal([fm.cos(v) for v in x], sincos_of(x)[1])
+    s, c = np.empty_like(x), np.empty_like(x)
+    _map_sin_cos(x, s, c)  # the scalar sin and cos are the two halves of sincos
+    np.testing.assert_array_equal(s, sincos_of(x)[0])
+    np.testing.assert_array_equal(c, sincos_of(x)[1])
 
 
 def test_tanh_within_two_ulp():
@@ -130,24 +141,35 @@ def test_tanh_within_two_ulp():
     assert np.signbit(got[3:5]).tolist() == [False, True]
 
 
-def test_interpreted_equals_compiled():
-    """The Python source (JIT off, ``py_func``) computes the same bits as the compiled kernels."""
+@pytest.mark.skipif(not JIT_ENABLED, reason="compares the compiled kernels with the interpreted source")
+def test_interpreted_equals_compiled(tmp_path):
+    """The Python source, run with the JIT off (``SCARA_DISABLE_JIT=1``, in a fresh interpreter:
+    the inlined kernels cannot be called from Python when compiled), computes the same bits as
+    the compiled kernels."""
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.uniform(-50, 5, 300), rng.uniform(-1e4, 1e4, 300), [0.0, -0.0, -800.0, 800.0]])
-    py = getattr(fm.exp, "py_func", fm.exp)
-    sc = getattr(fm.sincos, "py_func", fm.sincos)
-    th = getattr(fm.tanh, "py_func", fm.tanh)
-    np.testing.assert_array_equal([py(v) for v in x], exp_of(x))
+    np.save(tmp_path / "x.npy", x)
+    code = (
+        "import sys, numpy as np; from scara_control import _fastmath as fm; x = np.load(sys.argv[1]); "
+        "np.save(sys.argv[2], np.array([[fm.exp(v), *fm.sincos(v), fm.tanh(v)] for v in x]))"
+    )
+    env = {**os.environ, "SCARA_DISABLE_JIT": "1"}
+    subprocess.run([sys.executable, "-c", code, str(tmp_path / "x.npy"), str(tmp_path / "y.npy")], env=env, check=True)
+    interpreted = np.load(tmp_path / "y.npy")
     s, c = sincos_of(x)
-    np.testing.assert_array_equal([sc(v)[0] for v in x], s)
-    np.testing.assert_array_equal([sc(v)[1] for v in x], c)
-    np.testing.assert_array_equal([th(v) for v in x], tanh_of(x))
+    np.testing.assert_array_equal(interpreted, np.column_stack([exp_of(x), s, c, tanh_of(x)]))
 
 
 @pytest.mark.skipif(not JIT_ENABLED, reason="needs the compiled kernels")
 def test_loops_over_the_kernels_vectorise():
-    """No call is left in the loop body: LLVM emits packed (ymm/zmm) arithmetic for it."""
-    for kernel in (_map_exp, _map_sincos, _map_tanh):
+    """No call is left in the loop body: LLVM emits packed (ymm/zmm) arithmetic for it. Compiled
+    afresh (``cache=False``): a kernel loaded from numba's disk cache carries no assembly."""
+    import numba
+
+    for fn in (_map_exp, _map_sincos, _map_tanh):
+        kernel = numba.njit(cache=False, error_model="numpy", _nrt=False)(fn.py_func)
+        x = np.linspace(-1.0, 1.0, 64)
+        kernel(x, *(np.empty_like(x) for _ in range(fn.py_func.__code__.co_argcount - 1)))
         asm = kernel.inspect_asm(kernel.signatures[0])
         packed = re.findall(r"\bv(?:mul|add|sub)pd\s+%[yz]mm", asm)
         assert len(packed) > 20, kernel

@@ -22,6 +22,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numba
+from numba.core.registry import CPUDispatcher
 
 __all__ = ["njit", "JIT_ENABLED"]
 
@@ -39,18 +40,40 @@ def njit(fn: F | None = None, *, allocates: bool = False, **options: Any) -> Any
     atomic increments and decrements (measured: about 70 % of an RK4 step). A kernel that creates
     arrays (``np.empty``, ``.copy()``) must say ``allocates=True``; numba refuses to compile it
     otherwise.
+
+    A kernel that is inlined into its callers (``forceinline=True`` or ``inline="always"``) gets
+    no CPython or C wrapper (2.8 s less of the single-run kernel's cold compile, measured); called
+    from Python, it runs its interpreted source (:class:`_InlinedDispatcher`), since a compiled
+    function without a wrapper cannot be entered from Python.
     """
     opts = {"cache": True, "nogil": True, "error_model": "numpy", "_nrt": allocates}
-    if options.get("forceinline") or options.get("inline") == "always":
+    inlined = bool(options.get("forceinline") or options.get("inline") == "always")
+    if inlined:
         opts.update(no_cpython_wrapper=True, no_cfunc_wrapper=True)
     opts.update(options)
 
     def wrap(f: F) -> F:
         if not JIT_ENABLED:
             return f
+        if inlined:
+            # what numba.njit(**opts) builds, with the dispatcher class below
+            target_options = {"nopython": True, **{k: v for k, v in opts.items() if k != "cache"}}
+            disp = _InlinedDispatcher(py_func=f, locals={}, targetoptions=target_options)
+            disp.enable_caching()
+            return _plain_argument_types(disp)  # type: ignore[no-any-return]
         return _plain_argument_types(numba.njit(**opts)(f))  # type: ignore[no-any-return]
 
     return wrap(fn) if fn is not None else wrap
+
+
+class _InlinedDispatcher(CPUDispatcher):
+    """The dispatcher of a kernel that is only ever inlined into compiled callers: compiled
+    without a CPython entry point, so a call from Python runs the interpreted source instead
+    (the compiled callee cannot be entered from Python). Tests that call a small kernel directly
+    therefore check the same equations, interpreted."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.py_func(*args, **kwargs)
 
 
 def _plain_argument_types(dispatcher: Any) -> Any:
