@@ -22,6 +22,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numba
+from numba.core.registry import CPUDispatcher
 
 __all__ = ["njit", "JIT_ENABLED"]
 
@@ -39,13 +40,59 @@ def njit(fn: F | None = None, *, allocates: bool = False, **options: Any) -> Any
     atomic increments and decrements (measured: about 70 % of an RK4 step). A kernel that creates
     arrays (``np.empty``, ``.copy()``) must say ``allocates=True``; numba refuses to compile it
     otherwise.
+
+    A kernel that is inlined into its callers (``forceinline=True`` or ``inline="always"``) gets
+    no CPython or C wrapper (2.8 s less of the single-run kernel's cold compile, measured); called
+    from Python, it runs its interpreted source (:class:`_InlinedDispatcher`), since a compiled
+    function without a wrapper cannot be entered from Python.
     """
     opts = {"cache": True, "nogil": True, "error_model": "numpy", "_nrt": allocates}
+    inlined = bool(options.get("forceinline") or options.get("inline") == "always")
+    if inlined:
+        opts.update(no_cpython_wrapper=True, no_cfunc_wrapper=True)
     opts.update(options)
 
     def wrap(f: F) -> F:
         if not JIT_ENABLED:
             return f
-        return numba.njit(**opts)(f)  # type: ignore[no-any-return]
+        if inlined:
+            # what numba.njit(**opts) builds, with the dispatcher class below
+            target_options = {"nopython": True, **{k: v for k, v in opts.items() if k != "cache"}}
+            disp = _InlinedDispatcher(py_func=f, locals={}, targetoptions=target_options)
+            disp.enable_caching()
+            return _plain_argument_types(disp)  # type: ignore[no-any-return]
+        return _plain_argument_types(numba.njit(**opts)(f))  # type: ignore[no-any-return]
 
     return wrap(fn) if fn is not None else wrap
+
+
+class _InlinedDispatcher(CPUDispatcher):
+    """The dispatcher of a kernel that is only ever inlined into compiled callers: compiled
+    without a CPython entry point, so a call from Python runs the interpreted source instead
+    (the compiled callee cannot be entered from Python). Tests that call a small kernel directly
+    therefore check the same equations, interpreted."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.py_func(*args, **kwargs)
+
+
+def _plain_argument_types(dispatcher: Any) -> Any:
+    """Compile ``dispatcher`` for plain argument types only: an int constant at a call site from
+    compiled code is typed int64, not ``Literal[int](value)``.
+
+    numba compiles one specialisation of a function for every distinct constant it is called
+    with from compiled code (literal typing). The lane kernels pass constants that only the
+    optimiser needs - joint indices, law and model codes, flags - to small functions that LLVM
+    inlines (``forceinline``), where it folds them anyway; with literal typing each of those
+    functions was compiled up to 117 times, and the simulator's compile took 38 s instead of a
+    few. No kernel of the package relies on a literal argument.
+    """
+    from numba.core import types
+
+    resolve = dispatcher.get_call_template
+
+    def get_call_template(args: Any, kws: Any) -> Any:
+        return resolve(tuple(types.unliteral(a) for a in args), {k: types.unliteral(v) for k, v in kws.items()})
+
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
