@@ -214,3 +214,52 @@ def test_runs_too_long_or_too_large_are_refused_before_allocating():
     # the batch path records nothing, so only the step limit applies to it
     with pytest.raises(SimulationError, match="more than max_steps = 100"):
         simulate_batch(plant, PID(), ref, 1.0, options=SimOptions(max_steps=100))
+
+
+class _MutableReference:
+    """A user reference that is not a frozen built-in: it may change between calls."""
+
+    def __init__(self, level: float) -> None:
+        self.level = level
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        z = np.zeros((t.shape[0], 4))
+        return z + self.level, z.copy(), z.copy()
+
+
+def test_reference_evaluated_once_per_grid_and_results_get_copies():
+    """The built-in reference is evaluated once per control grid and kept (simulate's per-call
+    overhead); a result's reference arrays are its own, a new grid or a user reference that
+    changed is evaluated again, and the same inputs give the same numbers."""
+    from scara_control.sim import simulate as S
+
+    plant = ThesisDynamics(Robot.thesis())
+    ctrl = ComputedTorque(model=plant)
+    ref = thesis_scenario().reference
+    calls = []
+    original = type(ref)._evaluate
+
+    def counting(self, t):
+        calls.append(t.shape[0])
+        return original(self, t)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(type(ref), "_evaluate", counting)
+        a = simulate(plant, ctrl, ref, 0.01)
+        b = simulate(plant, ctrl, ref, 0.01)
+        c = simulate(plant, ctrl, ref, 0.02)
+    assert calls == [101, 201]
+    q_ref_direct = ref.evaluate(a.t).q
+    np.testing.assert_array_equal(a.q_ref, q_ref_direct)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(c.q[:101], a.q)
+    a.q_ref[:] = 0.0  # a result's arrays belong to it: the next run still sees the reference
+    np.testing.assert_array_equal(simulate(plant, ctrl, ref, 0.01).q_ref, q_ref_direct)
+
+    user = _MutableReference(0.1)
+    r1 = simulate(plant, ctrl, user, 0.01)
+    user.level = 0.2
+    r2 = simulate(plant, ctrl, user, 0.01)
+    assert r1.q_ref[0, 0] == 0.1 and r2.q_ref[0, 0] == 0.2
+    assert not any(v[0]() is user for v in S._REF_CACHE.values())

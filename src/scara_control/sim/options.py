@@ -113,5 +113,6 @@ class SimOptions:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """Every field, as plain data (for metadata and configs)."""
-        return dataclasses.asdict(self)
+        """Every field, as plain data (for metadata and configs); every field is a number, a
+        string or None, so this equals :func:`dataclasses.asdict`, without its deep copy."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from typing import Any
 
 import numpy as np
@@ -27,12 +28,14 @@ from scara_control.sim import _kernels as SK
 from scara_control.sim.options import INTEGRATORS, RECORD_BYTES_PER_SAMPLE, SimOptions
 from scara_control.sim.perturbations import Perturbations
 from scara_control.sim.result import Result
+from scara_control.trajectory.base import Trajectory
 
 __all__ = ["simulate", "SimOptions", "INTEGRATORS", "BACKENDS", "SimulationError", "prepare", "Prepared"]
 
 INTEGRATOR_CODES = {"euler": SK.INTEGRATOR_EULER, "rk4": SK.INTEGRATOR_RK4, "adaptive": -1}
 """Kernel code of each of :data:`~scara_control.sim.options.INTEGRATORS` (-1: not compiled)."""
 BACKENDS = ("auto", "compiled", "python")
+_NO_PERTURBATIONS = Perturbations()
 
 
 class SimulationError(ValueError):
@@ -44,8 +47,8 @@ class Prepared:
     the control grid ``t_grid`` (``n`` samples, ``n_sub`` plant steps each), the reference on it,
     and the joint-limit box ``qlo, qhi`` of the divergence check."""
 
-    __slots__ = ("options", "n", "n_sub", "dt", "Tc", "t0", "t_grid", "ref_q", "ref_qd", "ref_qdd",
-                 "integrator", "qlo", "qhi", "u_bound")
+    __slots__ = ("options", "n", "n_sub", "dt", "Tc", "t0", "t_grid", "ref_q", "ref_qd", "ref_qdd", "ref_repr",
+                 "integrator", "qlo", "qhi", "u_bound", "lo", "hi")
 
     def timing(self) -> SK.Timing:
         """The kernels' :class:`~scara_control.sim._kernels.Timing` (fixed-step integrators only)."""
@@ -107,19 +110,9 @@ def prepare(plant: DynamicsModel, reference: Any, t_final: float, options: SimOp
             "control_dt, or raise max_record_bytes"
         )
     pr.n = n
-    pr.t_grid = pr.t0 + np.arange(n) * pr.Tc
-    sample = reference.evaluate(pr.t_grid)
-    arrays = []
-    for name, arr in zip(("q", "qd", "qdd"), sample, strict=True):
-        arr = np.ascontiguousarray(arr, dtype=np.float64)
-        if arr.shape != (n, 4):
-            raise SimulationError(f"reference {name} has shape {arr.shape}, expected ({n}, 4)")
-        if not np.all(np.isfinite(arr)):
-            raise SimulationError(f"reference {name} contains NaN or inf")
-        arrays.append(arr)
-    pr.ref_q, pr.ref_qd, pr.ref_qdd = arrays
+    pr.t_grid, pr.ref_q, pr.ref_qd, pr.ref_qdd, pr.ref_repr = _reference_on_grid(reference, pr.t0, pr.Tc, n)
     pr.integrator = options.integrator
-    lo, hi = plant.robot.limits
+    pr.lo, pr.hi = lo, hi = plant.robot.limits
     if options.limit_margin is None:
         pr.qlo, pr.qhi = np.full(4, -np.inf), np.full(4, np.inf)
     else:
@@ -133,12 +126,59 @@ def initial_state(plant: DynamicsModel, pr: Prepared, q0: Any, qd0: Any) -> np.n
     """``x0 = (q0, qd0)``; defaults: on the reference at t0. Rejects a start outside the limits."""
     x0 = np.empty(8)
     for name, val, default, sl in (("q0", q0, pr.ref_q[0], slice(0, 4)), ("qd0", qd0, pr.ref_qd[0], slice(4, 8))):
-        v = default if val is None else np.asarray(val, dtype=np.float64)
-        if v.shape != (4,) or not np.all(np.isfinite(v)):
+        if val is None:
+            x0[sl] = default
+            continue
+        v = np.asarray(val, dtype=np.float64)
+        if v.shape != (4,) or not np.isfinite(v).all():
             raise SimulationError(f"{name} must be 4 finite numbers, got {val!r}")
         x0[sl] = v
-    check_joint_limits(plant.robot, x0[:4], what="initial configuration q0")
+    q = x0[:4]
+    if ((q < pr.lo - LIMIT_TOL) | (q > pr.hi + LIMIT_TOL)).any():  # the message names the joint
+        check_joint_limits(plant.robot, q, what="initial configuration q0", tol=LIMIT_TOL)
     return x0
+
+
+LIMIT_TOL = 1e-9
+"""Tolerance (rad or m) of the start's joint-limit check (:func:`~scara_control.model.kinematics.check_joint_limits`)."""
+
+_REF_CACHE: dict[tuple[int, float, float, int], tuple[Any, tuple]] = {}
+_REF_CACHE_BYTES = 64 * 2**20
+"""Most bytes of reference samples :func:`_reference_on_grid` keeps."""
+
+
+def _reference_on_grid(reference: Any, t0: float, Tc: float, n: int) -> tuple:
+    """``(t_grid, q, qd, qdd, repr)`` of ``reference`` on ``t0 + k Tc``, ``k < n``, validated.
+
+    A built-in reference (a frozen :class:`~scara_control.trajectory.base.Trajectory` dataclass)
+    is evaluated once per grid and kept (by identity, weakly: the entry goes with the object;
+    at most :data:`_REF_CACHE_BYTES`), so that an optimiser calling :func:`simulate` in a loop
+    does not evaluate it again; the arrays are never handed out (results get copies). Any other
+    object with ``evaluate(t)`` is evaluated on every call.
+    """
+    key = (id(reference), float(t0), float(Tc), int(n))
+    hit = _REF_CACHE.get(key)
+    if hit is not None and hit[0]() is reference:
+        return hit[1]
+    t_grid = t0 + np.arange(n) * Tc
+    sample = reference.evaluate(t_grid)
+    arrays = []
+    for name, arr in zip(("q", "qd", "qdd"), sample, strict=True):
+        arr = np.ascontiguousarray(arr, dtype=np.float64)
+        if arr.shape != (n, 4):
+            raise SimulationError(f"reference {name} has shape {arr.shape}, expected ({n}, 4)")
+        if not np.isfinite(arr).all():
+            raise SimulationError(f"reference {name} contains NaN or inf")
+        arrays.append(arr)
+    value = (t_grid, *arrays, repr(reference))
+    params = getattr(type(reference), "__dataclass_params__", None)
+    if isinstance(reference, Trajectory) and params is not None and params.frozen:
+        size = 13 * 8 * n
+        if size <= _REF_CACHE_BYTES:
+            while _REF_CACHE and size + sum(13 * 8 * k[3] for k in _REF_CACHE) > _REF_CACHE_BYTES:
+                _REF_CACHE.pop(next(iter(_REF_CACHE)))  # the oldest entry
+            _REF_CACHE[key] = (weakref.ref(reference, lambda _, k=key: _REF_CACHE.pop(k, None)), value)
+    return value
 
 
 def check_friction_stiffness(plant: DynamicsModel, pert: np.ndarray, x0: np.ndarray, dt: float) -> None:
@@ -210,7 +250,8 @@ def simulate(
     x0 = initial_state(plant, pr, q0, qd0)
     if perturbations is not None and not isinstance(perturbations, Perturbations):
         raise SimulationError(f"perturbations must be a Perturbations object, got {type(perturbations).__name__}")
-    pert = (perturbations or Perturbations()).pack()
+    perturbations = perturbations or _NO_PERTURBATIONS
+    pert = perturbations.pack()
     if integrator != "adaptive":
         check_friction_stiffness(plant, pert, x0, pr.dt)
     compiled_ok = isinstance(controller, CompiledController) and integrator != "adaptive"
@@ -242,7 +283,7 @@ def simulate(
         "controller_params": controller.describe() if hasattr(controller, "describe") else {},
         "plant_model": plant.name,
         "robot": plant.robot.to_dict(),
-        "reference": repr(reference),
+        "reference": pr.ref_repr,
         "dt": pr.dt,
         "control_dt": pr.Tc,
         "integrator": integrator,
@@ -251,7 +292,7 @@ def simulate(
         "t_final": float(pr.t_grid[-1]),
         "q0": x0[:4].tolist(),
         "qd0": x0[4:].tolist(),
-        "perturbations": (perturbations or Perturbations()).describe(),
+        "perturbations": perturbations.describe(),
         "backend": "compiled" if use_compiled else "python",
         "wall_time_s": wall,
         "status": "ok" if code == SK.STATUS_OK else "diverged",
@@ -260,8 +301,8 @@ def simulate(
         "fail_time": None if code == SK.STATUS_OK else float(status[1]),
     }
     return Result(
-        t=pr.t_grid[:m].copy(), q=rec["q"][:m], qd=rec["qd"][:m], q_ref=pr.ref_q[:m], qd_ref=pr.ref_qd[:m],
-        qdd_ref=pr.ref_qdd[:m], u=rec["u"][:m], s=rec["s"][:m], k=rec["k"][:m], meta=meta,
+        t=pr.t_grid[:m].copy(), q=rec["q"][:m], qd=rec["qd"][:m], q_ref=pr.ref_q[:m].copy(),
+        qd_ref=pr.ref_qd[:m].copy(), qdd_ref=pr.ref_qdd[:m].copy(), u=rec["u"][:m], s=rec["s"][:m], k=rec["k"][:m], meta=meta,
     )
 
 
