@@ -283,11 +283,3 @@ def welch_psd(u: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.nd
     if nperseg % 2 == 0:
         P[-1] /= 2.0
     return np.fft.rfftfreq(nperseg, 1.0 / fs), P
-    if nperseg is None:
-        nperseg = min(u.shape[0], 1 << max(4, math.ceil(math.log2(fs * 100.0 / cutoff))))
-    f, P = welch(u, fs=fs, nperseg=nperseg, axis=0, detrend="constant")
-    total = P.sum(axis=0)
-    hi = P[f > cutoff].sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out[:] = np.where(total > 0, hi / total, np.nan)
-    return out

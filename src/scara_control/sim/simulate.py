@@ -140,7 +140,8 @@ def initial_state(plant: DynamicsModel, pr: Prepared, q0: Any, qd0: Any) -> np.n
 
 
 LIMIT_TOL = 1e-9
-"""Tolerance (rad or m) of the start's joint-limit check (:func:`~scara_control.model.kinematics.check_joint_limits`)."""
+"""Tolerance (rad or m) of the start's joint-limit check
+(:func:`~scara_control.model.kinematics.check_joint_limits`)."""
 
 _REF_CACHE: dict[tuple[int, float, float, int], tuple[Any, tuple]] = {}
 _REF_CACHE_BYTES = 64 * 2**20
@@ -302,7 +303,8 @@ def simulate(
     }
     return Result(
         t=pr.t_grid[:m].copy(), q=rec["q"][:m], qd=rec["qd"][:m], q_ref=pr.ref_q[:m].copy(),
-        qd_ref=pr.ref_qd[:m].copy(), qdd_ref=pr.ref_qdd[:m].copy(), u=rec["u"][:m], s=rec["s"][:m], k=rec["k"][:m], meta=meta,
+        qd_ref=pr.ref_qd[:m].copy(), qdd_ref=pr.ref_qdd[:m].copy(), u=rec["u"][:m], s=rec["s"][:m],
+        k=rec["k"][:m], meta=meta,
     )
 
 
