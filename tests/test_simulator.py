@@ -229,9 +229,10 @@ class _MutableReference:
 
 
 def test_reference_evaluated_once_per_grid_and_results_get_copies():
-    """The built-in reference is evaluated once per control grid and kept (simulate's per-call
-    overhead); a result's reference arrays are its own, a new grid or a user reference that
-    changed is evaluated again, and the same inputs give the same numbers."""
+    """The built-in reference is evaluated once per value and control grid and kept (simulate's
+    per-call overhead; a sweep builds an equal reference for every run); a result's reference
+    arrays are its own, a new grid or a user reference that changed is evaluated again, and the
+    same inputs give the same numbers."""
     from scara_control.sim import simulate as S
 
     plant = ThesisDynamics(Robot.thesis())
@@ -247,9 +248,11 @@ def test_reference_evaluated_once_per_grid_and_results_get_copies():
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(type(ref), "_evaluate", counting)
         a = simulate(plant, ctrl, ref, 0.01)
-        b = simulate(plant, ctrl, ref, 0.01)
+        b = simulate(plant, ctrl, thesis_scenario().reference, 0.01)  # equal, not the same object
         c = simulate(plant, ctrl, ref, 0.02)
-    assert calls == [101, 201]
+        other = dataclasses.replace(ref, profiles=(Constant(0.1), *ref.profiles[1:]))
+        simulate(plant, ctrl, other, 0.01)  # a different reference on the same grid
+    assert calls == [101, 201, 101]
     q_ref_direct = ref.evaluate(a.t).q
     np.testing.assert_array_equal(a.q_ref, q_ref_direct)
     np.testing.assert_array_equal(a.q, b.q)
@@ -262,4 +265,4 @@ def test_reference_evaluated_once_per_grid_and_results_get_copies():
     user.level = 0.2
     r2 = simulate(plant, ctrl, user, 0.01)
     assert r1.q_ref[0, 0] == 0.1 and r2.q_ref[0, 0] == 0.2
-    assert not any(v[0]() is user for v in S._REF_CACHE.values())
+    assert not any(k[0] is user for k in S._REF_CACHE)

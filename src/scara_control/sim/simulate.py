@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -143,24 +143,32 @@ LIMIT_TOL = 1e-9
 """Tolerance (rad or m) of the start's joint-limit check
 (:func:`~scara_control.model.kinematics.check_joint_limits`)."""
 
-_REF_CACHE: dict[tuple[int, float, float, int], tuple[Any, tuple]] = {}
+_REF_CACHE: OrderedDict[tuple, tuple] = OrderedDict()
 _REF_CACHE_BYTES = 64 * 2**20
-"""Most bytes of reference samples :func:`_reference_on_grid` keeps."""
+"""Most bytes of reference samples :func:`_reference_on_grid` keeps (13 floats per sample)."""
 
 
 def _reference_on_grid(reference: Any, t0: float, Tc: float, n: int) -> tuple:
     """``(t_grid, q, qd, qdd, repr)`` of ``reference`` on ``t0 + k Tc``, ``k < n``, validated.
 
-    A built-in reference (a frozen :class:`~scara_control.trajectory.base.Trajectory` dataclass)
-    is evaluated once per grid and kept (by identity, weakly: the entry goes with the object;
-    at most :data:`_REF_CACHE_BYTES`), so that an optimiser calling :func:`simulate` in a loop
-    does not evaluate it again; the arrays are never handed out (results get copies). Any other
-    object with ``evaluate(t)`` is evaluated on every call.
+    A built-in reference (a frozen, hashable :class:`~scara_control.trajectory.base.Trajectory`
+    dataclass: equal fields, equal samples) is evaluated once per value and grid and kept, the
+    least recently used first out beyond :data:`_REF_CACHE_BYTES`: an optimiser calling
+    :func:`simulate` in a loop, or a sweep building the same reference for every run, does not
+    evaluate it again. The arrays are never handed out (results get copies). Any other object
+    with ``evaluate(t)`` is evaluated on every call.
     """
-    key = (id(reference), float(t0), float(Tc), int(n))
-    hit = _REF_CACHE.get(key)
-    if hit is not None and hit[0]() is reference:
-        return hit[1]
+    key = None
+    params = getattr(type(reference), "__dataclass_params__", None)
+    if isinstance(reference, Trajectory) and params is not None and params.frozen:
+        try:
+            key = (reference, float(t0), float(Tc), int(n))
+            hit = _REF_CACHE.get(key)
+        except TypeError:  # a field that is not hashable (an array, a list): no caching
+            key = hit = None
+        if hit is not None:
+            _REF_CACHE.move_to_end(key)
+            return hit
     t_grid = t0 + np.arange(n) * Tc
     sample = reference.evaluate(t_grid)
     arrays = []
@@ -172,13 +180,10 @@ def _reference_on_grid(reference: Any, t0: float, Tc: float, n: int) -> tuple:
             raise SimulationError(f"reference {name} contains NaN or inf")
         arrays.append(arr)
     value = (t_grid, *arrays, repr(reference))
-    params = getattr(type(reference), "__dataclass_params__", None)
-    if isinstance(reference, Trajectory) and params is not None and params.frozen:
-        size = 13 * 8 * n
-        if size <= _REF_CACHE_BYTES:
-            while _REF_CACHE and size + sum(13 * 8 * k[3] for k in _REF_CACHE) > _REF_CACHE_BYTES:
-                _REF_CACHE.pop(next(iter(_REF_CACHE)))  # the oldest entry
-            _REF_CACHE[key] = (weakref.ref(reference, lambda _, k=key: _REF_CACHE.pop(k, None)), value)
+    if key is not None and 13 * 8 * n <= _REF_CACHE_BYTES:
+        _REF_CACHE[key] = value
+        while sum(13 * 8 * k[3] for k in _REF_CACHE) > _REF_CACHE_BYTES:
+            _REF_CACHE.popitem(last=False)
     return value
 
 

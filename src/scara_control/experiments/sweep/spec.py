@@ -26,7 +26,9 @@ DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 DEFAULT_METRICS = ("max_abs_e", "rmse", "tv_per_s", "peak_abs_u", "control_energy")
 TABLE_METRICS: tuple[str, ...] = METRIC_NAMES[:N_STREAMING]
 """Metrics in every row: all that the batch simulator computes in its loop (docs/metrics.md)."""
-DEFAULT_CHUNK_SIZE = 25
+DEFAULT_CHUNK_SIZE = 64
+"""Runs per chunk unless ``[sweep] chunk_size`` says: a multiple of the batch kernel's 16 lanes
+(:data:`scara_control.sim._kernels.LANES`), so that no block of a chunk runs half empty."""
 
 _SWEEP_KEYS = ("mode", "samples", "seed", "sampler", "chunk_size", "metrics", "parameters")
 _DIST_KEYS = {
