@@ -14,6 +14,7 @@ the adaptive integrator). ``backend="auto"`` picks the compiled one when it can.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import OrderedDict
 from typing import Any
@@ -144,6 +145,9 @@ LIMIT_TOL = 1e-9
 (:func:`~scara_control.model.kinematics.check_joint_limits`)."""
 
 _REF_CACHE: OrderedDict[tuple, tuple] = OrderedDict()
+_REF_LOCK = threading.Lock()
+_REF_LAST: list[tuple | None] = [None]
+"""The last cached ``(reference, grid, value)``: the same object again skips hashing it."""
 _REF_CACHE_BYTES = 64 * 2**20
 """Most bytes of reference samples :func:`_reference_on_grid` keeps (13 floats per sample)."""
 
@@ -158,17 +162,24 @@ def _reference_on_grid(reference: Any, t0: float, Tc: float, n: int) -> tuple:
     evaluate it again. The arrays are never handed out (results get copies). Any other object
     with ``evaluate(t)`` is evaluated on every call.
     """
+    last = _REF_LAST[0]
+    if last is not None and last[0] is reference and last[1] == (t0, Tc, n):  # the same object again
+        return last[2]
     key = None
     params = getattr(type(reference), "__dataclass_params__", None)
     if isinstance(reference, Trajectory) and params is not None and params.frozen:
         try:
             key = (reference, float(t0), float(Tc), int(n))
-            hit = _REF_CACHE.get(key)
+            hash(key)
         except TypeError:  # a field that is not hashable (an array, a list): no caching
-            key = hit = None
-        if hit is not None:
-            _REF_CACHE.move_to_end(key)
-            return hit
+            key = None
+        if key is not None:
+            with _REF_LOCK:  # simulate_batch(keep_series=True) calls simulate from threads
+                hit = _REF_CACHE.get(key)
+                if hit is not None:
+                    _REF_CACHE.move_to_end(key)
+                    _REF_LAST[0] = (reference, (t0, Tc, n), hit)
+                    return hit
     t_grid = t0 + np.arange(n) * Tc
     sample = reference.evaluate(t_grid)
     arrays = []
@@ -181,16 +192,18 @@ def _reference_on_grid(reference: Any, t0: float, Tc: float, n: int) -> tuple:
         arrays.append(arr)
     value = (t_grid, *arrays, repr(reference))
     if key is not None and 13 * 8 * n <= _REF_CACHE_BYTES:
-        _REF_CACHE[key] = value
-        while sum(13 * 8 * k[3] for k in _REF_CACHE) > _REF_CACHE_BYTES:
-            _REF_CACHE.popitem(last=False)
+        with _REF_LOCK:
+            _REF_CACHE[key] = value
+            _REF_LAST[0] = (reference, (t0, Tc, n), value)
+            while sum(13 * 8 * k[3] for k in _REF_CACHE) > _REF_CACHE_BYTES:
+                _REF_CACHE.popitem(last=False)
     return value
 
 
 def check_friction_stiffness(plant: DynamicsModel, pert: np.ndarray, x0: np.ndarray, dt: float) -> None:
     """Refuse a Coulomb regularisation the fixed-step integrator cannot resolve (see perturbations)."""
     fc = pert[SK.PT_COULOMB:SK.PT_COULOMB + 4]
-    if not np.any(fc > 0):
+    if not fc.max() > 0.0:
         return
     minv = np.diag(np.linalg.inv(plant.mass_matrix(x0[:4])))
     stiff = fc / pert[SK.PT_STRIBECK_V] * minv * dt
@@ -266,7 +279,8 @@ def simulate(
     use_compiled = compiled_ok and backend != "python"
 
     n = pr.n
-    rec = {name: np.full((n, 4), np.nan) for name in ("q", "qd", "u", "s", "k")}
+    block = np.full((5, n, 4), np.nan)  # one allocation, C-contiguous (n, 4) rows for the kernel
+    rec = dict(zip(("q", "qd", "u", "s", "k"), block, strict=True))
     rec_t = np.full(n, np.nan)
     status = np.zeros((1, 3))
     wall = time.perf_counter()
