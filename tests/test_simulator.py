@@ -246,6 +246,8 @@ def test_reference_evaluated_once_per_grid_and_results_get_copies():
         return original(self, t)
 
     with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(S, "_REF_CACHE", type(S._REF_CACHE)())  # empty: earlier tests ran the same references
+        mp.setattr(S, "_REF_LAST", [None])
         mp.setattr(type(ref), "_evaluate", counting)
         a = simulate(plant, ctrl, ref, 0.01)
         b = simulate(plant, ctrl, thesis_scenario().reference, 0.01)  # equal, not the same object

@@ -105,3 +105,5 @@ def test_parameter_units():
     assert S.parameter_unit("controllers[*].model_error.m2") == "- (relative)"
     assert S.parameter_unit("simulation.control_dt") == "s"
     assert S.parameter_unit("perturbations.disturbance.amplitude").startswith("N m")
+    # with a scale the swept value is a level (the config gets level x scale), whatever the key
+    assert S.parameter_unit("perturbations.disturbance.amplitude", scaled=True) == "- (level)"

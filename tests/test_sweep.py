@@ -434,3 +434,14 @@ def test_resuming_with_another_sampler_is_refused(tmp_path):
     run_sweep(load_sweep(cfg), out, local=True, quiet=True)
     with pytest.raises(ConfigError, match=r"different sweep: sweep.sampler is absent there and \"random\" here"):
         run_sweep(load_sweep(cfg, overrides={"sweep.sampler": "random"}), out, local=True, resume=True, quiet=True)
+
+
+@pytest.mark.parametrize("sampler", ["sobol", "lhs", "random"])
+def test_overview_names_the_sampler_of_the_sweep(sampler):
+    """The report's overview sentence is generated from the sweep's spec: change the sampler (or
+    the seed) in the config and the sentence changes with it."""
+    from scara_control.experiments.sweep import report
+
+    sweep = load_sweep_text(_mc(), overrides={"sweep.sampler": sampler, "sweep.seed": 7}, check_samples=False)
+    text = " ".join(report._overview(sweep))
+    assert f"`monte-carlo` ({sampler} sampling), seed 7," in text

@@ -56,9 +56,13 @@ _UNITS = {"payload": "kg", "payload_inertia": "kg m^2", "g": "m/s^2", "dt": "s",
           **{k: "m" for k in ("a1", "a2", "r1", "r2")}}
 
 
-def parameter_unit(key: str) -> str:
+def parameter_unit(key: str, *, scaled: bool = False) -> str:
     """The unit of a swept config key, from its last segment (``robot.payload`` -> ``kg``;
-    ``controllers[*].model_error.m2`` -> ``-``, a relative error; unknown -> ``-``)."""
+    ``controllers[*].model_error.m2`` -> ``-``, a relative error; unknown -> ``-``). A scaled
+    parameter (``scale`` in its ``[[sweep.parameters]]``: the config gets ``value x scale``) is a
+    dimensionless level whatever the key: ``- (level)``."""
+    if scaled:
+        return "- (level)"
     if "model_error" in key:
         return "- (relative)"
     last = key.split(".")[-1].split("[")[0]

@@ -112,7 +112,8 @@ def _overview(sweep: Any) -> list[str]:
     return [
         f"Source `{sweep.source}`; {sweep.n_runs} runs = {sweep.n_samples} parameter sets x "
         f"{len(sweep.controller_names)} controllers ({', '.join(sweep.controller_names)}); mode "
-        f"`{sweep.spec.mode}`, seed {sweep.spec.seed}, {len(sweep.chunks())} chunks of up to "
+        f"`{sweep.spec.mode}`{'' if sweep.spec.sampler is None else f' ({sweep.spec.sampler} sampling)'}, "
+        f"seed {sweep.spec.seed}, {len(sweep.chunks())} chunks of up to "
         f"{sweep.spec.chunk_size} runs.",
         f"Plant `{exp.plant.name}` (robot `{exp.robot.name}`); t_final = {exp.t_final:g} s, dt = {opts.dt:g} s, "
         f"control_dt = {opts.sample_period:g} s, integrator `{opts.integrator}`.",
@@ -240,7 +241,7 @@ def plot_vs_parameter(runs: Any, param: Any, metrics: tuple[str, ...], controlle
             ax.tick_params(labelsize=7)
             ax.grid(True, alpha=0.3)
     for ax in axes[-1]:
-        ax.set_xlabel(f"{param.key} [{parameter_unit(param.key)}]", fontsize=7)
+        ax.set_xlabel(f"{param.key} [{parameter_unit(param.key, scaled=param.scale is not None)}]", fontsize=7)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     height = fig.get_size_inches()[1]
     fig.legend(handles, labels, loc="upper left", bbox_to_anchor=(0.06, 1 - 0.3 / height), ncol=len(controllers),
