@@ -1043,8 +1043,10 @@ def main(argv: list[str] | None = None) -> int:
     asm_block = out.get("asm_counts", {}).get("run_block", {})
     vec = 8 if asm_block.get("packed_double_arith_zmm", 0) > asm_block.get("packed_double_arith_ymm", 0) else (
         4 if asm_block.get("packed_double_arith_ymm", 0) else None)
+    width_from = "run_block's assembly" if vec else "the CPU's widest; --asm gives the width run_block uses"
     for label, ghz in (("nominal", None), ("upper", out["clock_bound_ghz_from_4_cycle_multiply"])):
         peak = machine_peak(ghz, vec)
+        peak["vector_doubles_from"] = width_from
         t_min = hc["flops_per_step"] / (peak["peak_scalar_gflops_per_core"] * 1e9) * 1e6
         t_vec = hc["flops_per_step_with_metrics"] / (peak["peak_vector_no_fma_gflops_per_core"] * 1e9) * 1e9
         out[f"peak_{label}"] = peak
@@ -1052,7 +1054,8 @@ def main(argv: list[str] | None = None) -> int:
         out[f"vector_peak_time_per_run_step_ns_{label}"] = t_vec
         print(f"Peak at the {label} clock, {peak['cores']} cores x {peak['ghz']:.2f} GHz: scalar "
               f"{peak['peak_scalar_gflops']:.1f} GFLOP/s ({peak['peak_scalar_gflops_per_core']:.1f} per core), "
-              f"vector without FMA ({peak['vector_doubles']} doubles) {peak['peak_vector_no_fma_gflops']:.1f}, "
+              f"vector without FMA ({peak['vector_doubles']} doubles: {width_from}) "
+              f"{peak['peak_vector_no_fma_gflops']:.1f}, "
               f"vector FMA {peak['peak_vector_fma_gflops']:.1f}; the hand-counted flops of one step take "
               f"{t_min:.3f} us on one core at scalar peak, of one run-step with metrics {t_vec:.1f} ns at vector peak")
     med = kc["median_ns"]
