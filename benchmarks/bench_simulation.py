@@ -349,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
     res["ratios_from_fastest_repeats"] = best
     gflops = hc["flops_per_step"] / (ct * 1e-6) / 1e9
     res["flops"]["achieved_gflops_single_run"] = gflops
-    res["flops"]["achieved_gflops_batch"] = hc["flops_per_step"] * b["run_steps_per_s"] / 1e9
+    res["flops"]["achieved_gflops_batch"] = hc["flops_per_step_with_metrics"] * b["run_steps_per_s"] / 1e9
     res["targets"] = {
         "us_per_step<=0.4": {"measured": ct, "met": ct <= TARGETS["us_per_step"]},
         "numpy_ratio>=200": {"measured": ratios["compiled_thesis_vs_numpy"],
@@ -392,7 +392,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{bb['run_steps_per_s_best']:.3g} run-steps/s; {bb['runs_ok']} ok")
     print("ratios (medians):", ", ".join(f"{k} {v:.1f}" for k, v in ratios.items()))
     print("ratios (fastest repeats):", ", ".join(f"{k} {v:.1f}" for k, v in best.items()))
-    print(f"flops: {hc['flops_per_step']} per step (hand count) -> {gflops:.2f} GFLOP/s single run, "
+    print(f"flops: {hc['flops_per_step']} per step, {hc['flops_per_step_with_metrics']} with the metrics (hand count) -> "
+          f"{gflops:.2f} GFLOP/s single run, "
           f"{res['flops']['achieved_gflops_batch']:.2f} GFLOP/s batch; scalar peak {peak['peak_scalar_gflops']:.1f} "
           f"GFLOP/s ({peak['peak_scalar_gflops_per_core']:.1f} per core)")
     if "kernel_ns" in res:
