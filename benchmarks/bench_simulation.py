@@ -392,8 +392,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{bb['run_steps_per_s_best']:.3g} run-steps/s; {bb['runs_ok']} ok")
     print("ratios (medians):", ", ".join(f"{k} {v:.1f}" for k, v in ratios.items()))
     print("ratios (fastest repeats):", ", ".join(f"{k} {v:.1f}" for k, v in best.items()))
-    print(f"flops: {hc['flops_per_step']} per step, {hc['flops_per_step_with_metrics']} with the metrics (hand count) -> "
-          f"{gflops:.2f} GFLOP/s single run, "
+    print(f"flops: {hc['flops_per_step']} per step, {hc['flops_per_step_with_metrics']} with the metrics "
+          f"(hand count) -> {gflops:.2f} GFLOP/s single run, "
           f"{res['flops']['achieved_gflops_batch']:.2f} GFLOP/s batch; scalar peak {peak['peak_scalar_gflops']:.1f} "
           f"GFLOP/s ({peak['peak_scalar_gflops_per_core']:.1f} per core)")
     if "kernel_ns" in res:
