@@ -12,10 +12,14 @@ on a second reference; computes the metrics, evaluates the claims
 ``.npz`` result per run: by default those of the cases drawn in the comparison figures,
 :data:`SAVE_RUNS`).
 
-Where the time goes: the metrics-only runs (the control-period sweep, the variants) go to two
-forked worker processes while this process runs the case matrix, whose whole series it keeps for
-the figures and ``runs/`` (written while the workers finish); the figures are then drawn in two
-forked workers.
+Where the time goes, and how it overlaps on two cores: a forked worker draws the figures that need
+no run (the fuzzy sets), after loading (on a fresh machine: compiling) the post-processing's
+kernels, while this process loads (compiles) the simulator. The metrics-only runs (the
+control-period sweep first, then the variants) go to two forked worker processes while this
+process runs the case matrix, whose whole series it keeps for the figures and ``runs/``. As soon
+as the case matrix is done, two more workers draw its figures while this process writes
+``runs/``; the sweep's figures are drawn as soon as the sweep is done. The claims and tables are
+computed while the last figures are drawn.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from scara_control.experiments.reproduce.runs import (
     paused_gc,
     period_options,
     reaching_decades,
+    warm_aux,
     warm_up,
 )
 from scara_control.metrics import Metrics
@@ -103,12 +108,19 @@ class _Progress:
             self.bar.stop()
 
 
-def _cpu() -> float:
-    """CPU seconds (user + system) of this process and its finished children (the figure workers)."""
-    import resource
-
-    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+def _sensitivity(runs: Sequence[Run], keys: Sequence[str] | None, periods: Sequence[float]
+                 ) -> dict[str, dict[str, list[tuple[float, Metrics]]]]:
+    """The period sweep's metrics ``{case key: {controller: [(control_dt, metrics), ...]}}`` from
+    its runs (tag ``("sens", key, control_dt)``), in the order of ``periods``; only the cases
+    ``keys`` if given."""
+    sens: dict[str, dict[str, list[tuple[float, Metrics]]]] = {}
+    for r in runs:
+        if r.tag[0] == "sens" and (keys is None or r.tag[1] in keys):
+            sens.setdefault(r.tag[1], {}).setdefault(r.controller, []).append((r.tag[2], r.metrics))
+    for per in sens.values():
+        for items in per.values():
+            items.sort(key=lambda x: periods.index(x[0]))
+    return sens
 
 
 def run_name(key: str, start: str, controller: str) -> str:
@@ -202,6 +214,7 @@ def reproduce(
                 exp = build(spec, start, t_final=t_final, extra={"reference": SINUSOID_REFERENCE})
                 remote += [Job(("variant", "sinusoid reference", spec.key, start), exp, i, keep=False)
                            for i in range(len(exp.controllers))]
+    all_exps = [j.exp for j in local + remote]
     timings["build"] = time.perf_counter() - t0
 
     compare = tuple(s.key for s in specs if s.role == "claims" and s.figures)
@@ -210,50 +223,82 @@ def reproduce(
              for (key, start), exp in exps.items() for i in range(len(exp.controllers))
              if save_runs == "all" or (save_runs == "main" and key in compare and start == ON_REF)}
     progress = _Progress(quiet, len(local) + len(remote) + len(saves) + 4)
+    ref_exp = exps[(specs[0].key, ON_REF)]
+    by_name = {c.name: c for c in ref_exp.controllers}
+    scheduler = getattr(by_name.get("FSMC"), "scheduler", None)
+    thesis_case = claim_keys[0]
+    renderings: list[F.Rendering] = []
+
+    def render(state: F.FigureState, n_workers: int, prepare: Any = None) -> None:
+        """Start drawing the figures that ``state`` has the data for, in worker processes."""
+        tasks_ = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
+        progress.add(len(tasks_))
+        renderings.append(F.Rendering(state, tasks_, figdir, fmt, thesis_case=thesis_case, workers=n_workers,
+                                      on_done=progress.step, prepare=prepare))
+
+    def drain() -> None:
+        for rendering in renderings:
+            rendering.drain()
+
     try:
-        # -------------------------------------------------------------- simulate
-        t1, c1 = time.perf_counter(), _cpu()
+        # -------------------------------------------------------------- simulate (figures as their data come)
+        t1 = time.perf_counter()
 
         def done(run: Run) -> None:
             progress.step(f"{run.tag[0]} {'/'.join(str(x) for x in run.tag[1:])} {run.controller}")
 
-        warm_up([j.exp for j in local + remote])  # kernels loaded once, before the workers fork
+        # the fuzzy sets' figures need no run: a worker draws them, after loading (or compiling) the
+        # post-processing's kernels while this process loads (or compiles) the simulator's
+        render(F.FigureState(scheduler=scheduler), min(workers, 1), prepare=lambda: warm_aux(all_exps))
+        warm_up(all_exps)  # kernels loaded once, before the workers fork
         with JobPool(workers) as pool:
-            pool.submit(remote, done)
+            sens_futures = pool.submit([j for j in remote if j.tag[0] == "sens"], done)  # first: for their figures
+            pool.submit([j for j in remote if j.tag[0] != "sens"], done)
+            results: list[Run] = []
             with paused_gc():
-                results = [pool.run_here(j, done) for j in local]
-            ref_exp = exps[(specs[0].key, ON_REF)]
-            by_name = {c.name: c for c in ref_exp.controllers}
+                for j in local:
+                    results.append(pool.run_here(j, done))
+                    drain()
+            main = {(r.tag[1], r.tag[2], r.controller): r for r in results}
+            labels = {s.key: main[(s.key, ON_REF, exps[(s.key, ON_REF)].controllers[0].name)].case.without_start()
+                      .label() for s in specs}
+            if workers > 1:
+                F.warm_matplotlib()  # the figure workers inherit the loaded fonts
+            render(F.FigureState(runs=main, labels=labels), workers)
+            sens_drawn = False
+
+            def idle() -> None:
+                """Report finished figures; draw the sweep's once it is done."""
+                nonlocal sens_drawn
+                drain()
+                if not sens_drawn and all(f.done() for f in sens_futures):
+                    sens_drawn = True
+                    render(F.FigureState(labels=labels, sensitivity=_sensitivity(
+                        [f.result() for f in sens_futures], claim_keys, sensitivity)), min(workers, 1))
+
             decay = {law: law_decades(by_name[law]) for law in ("FSMC", "SMC") if law in by_name}
             progress.step("reaching laws: approach to s = 0")
             # while the workers finish: runs/*.npz (deflate, ~0.15 s of CPU per 4 s run)
             t_save = time.perf_counter()
-            kept = {(r.tag[1], r.tag[2], r.controller): r for r in results}
             for k, path in saves.items():
-                kept[k].result.save(path)
+                main[k].result.save(path)
                 progress.step(f"runs/{path.name}")
+                idle()
             timings["runs"] = time.perf_counter() - t_save
-            results += pool.results()
-        main: dict[tuple[str, str, str], Run] = {}
-        sens: dict[str, dict[str, list[tuple[float, Metrics]]]] = {}
+            results += pool.results(idle=idle)
+        sens = _sensitivity(results, None, sensitivity)
+        if not sens_drawn:
+            render(F.FigureState(labels=labels, sensitivity={k: sens[k] for k in claim_keys if k in sens}),
+                   min(workers, 1))
         variants: dict[str, dict[tuple[str, str], dict[str, Metrics]]] = {}
         for r in results:
-            kind = r.tag[0]
-            if kind == "main":
-                main[(r.tag[1], r.tag[2], r.controller)] = r
-            elif kind == "sens":
-                sens.setdefault(r.tag[1], {}).setdefault(r.controller, []).append((r.tag[2], r.metrics))
-            else:
+            if r.tag[0] == "variant":
                 variants.setdefault(r.tag[1], {}).setdefault((r.tag[2], r.tag[3]), {})[r.controller] = r.metrics
-        for per in sens.values():  # in the order of the periods given
-            for items in per.values():
-                items.sort(key=lambda x: sensitivity.index(x[0]))
-        timings["simulate"] = time.perf_counter() - t1
-        timings["simulate_cpu"] = _cpu() - c1
+        t_sim = time.perf_counter()
+        timings["simulate"] = t_sim - t1
+        timings["simulate_cpu"] = sum(r.cpu for r in results)
 
         # -------------------------------------------------------------- claims
-        labels = {s.key: main[(s.key, ON_REF, exps[(s.key, ON_REF)].controllers[0].name)].case.without_start().label()
-                  for s in specs}
 
         def evidence(replace: dict[tuple[str, str], dict[str, Metrics]] | None = None, with_sens: bool = True):
             cases_ev = {}
@@ -281,18 +326,16 @@ def reproduce(
         timings["tables"] = time.perf_counter() - t2
         progress.step("tables")
 
-        # -------------------------------------------------------------- figures
-        t3, c3 = time.perf_counter(), _cpu()
-        fsmc = by_name.get("FSMC")
+        # -------------------------------------------------------------- figures (the rest of them)
+        rendered: dict[str, tuple[Path, float]] = {}
+        for rendering in renderings:
+            rendered.update(rendering.wait())
+        timings["figures"] = max(0.0, time.perf_counter() - t_sim)
+        timings["figures_cpu"] = sum(rendering.cpu for rendering in renderings)
+        timings["n_figures"] = len(rendered)
         state = F.FigureState(runs=main, labels=labels, sensitivity={k: sens[k] for k in claim_keys if k in sens},
-                              scheduler=getattr(fsmc, "scheduler", None))
-        thesis_case = claim_keys[0]
-        tasks = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
-        progress.add(len(tasks))
-        figs = F.render_all(state, tasks, figdir, fmt, thesis_case=thesis_case, workers=workers,
-                            on_done=lambda name: progress.step(name))
-        timings["figures"] = time.perf_counter() - t3
-        timings["figures_cpu"] = _cpu() - c3
+                              scheduler=scheduler)
+        figs = F.figure_refs(F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare), rendered)
 
         anim = None
         if animate:
@@ -308,6 +351,8 @@ def reproduce(
         timings["report"] = time.perf_counter() - t4
         progress.step("report")
     finally:
+        for rendering in renderings:
+            rendering.close()
         progress.close()
     timings["total"] = time.perf_counter() - t0
     return ReproduceOutput(path, verdict_data["claims"], flat, timings)

@@ -1,6 +1,6 @@
 """The figures of ``scara reproduce``: fewer, denser figures (one per controller and kind for the
-thesis's Figs. 5.1-5.56, one per case for the comparisons), rendered in two forked worker
-processes, with progress per figure.
+thesis's Figs. 5.1-5.56, one per case for the comparisons), rendered in forked worker processes
+while the pipeline goes on (:class:`Rendering`), with progress per figure.
 
 Every figure's title and caption are generated from the runs' objects (the case label of
 :mod:`scara_control.metrics.cases`); every axis carries its unit; each controller keeps its colour
@@ -15,12 +15,14 @@ axes, so that the axes, their tick objects and fonts are built once.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
+import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -32,8 +34,8 @@ from scara_control.analysis.report import FigureRef, fmt_number
 from scara_control.experiments.reproduce.runs import can_fork, forked_pool, paused_gc
 from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
 
-__all__ = ["FigureTask", "figure_tasks", "render_all", "save_figure", "layout", "PNG_DPI", "THESIS_FIGURES",
-           "torque_overlap", "TORQUE_OVERLAP_REL"]
+__all__ = ["FigureTask", "FigureState", "figure_tasks", "Rendering", "figure_refs", "warm_matplotlib", "save_figure",
+           "layout", "PNG_DPI", "THESIS_FIGURES", "torque_overlap", "TORQUE_OVERLAP_REL"]
 
 PNG_DPI = 150
 """PNG resolution; the report never shows a figure wider than its natural size (``width_in`` x 96
@@ -78,7 +80,15 @@ class FigureState:
     scheduler: Any = None
 
 
-_STATE: dict[str, Any] = {}
+class _Drawing(NamedTuple):
+    state: FigureState
+    tasks: list[FigureTask]
+    thesis_case: str
+    prepare: Callable[[], None] | None
+
+
+_STATE: dict[int, _Drawing] = {}
+"""What each rendering under way draws, by its key (inherited by its workers)."""
 
 
 def save_figure(fig: Figure, path: Path, fmt: str) -> Path:
@@ -469,11 +479,14 @@ def figure_tasks(state: FigureState, *, thesis_case: str, compare_cases: tuple[s
     return tasks
 
 
-def _render(i: int, folder: str, fmt: str) -> tuple[int, Path, float]:
-    st = _STATE["current"]
-    task = st.tasks[i]  # type: ignore[attr-defined]
-    fig = task.build({"state": st, "thesis_case": st.thesis_case})  # type: ignore[attr-defined]
-    return i, save_figure(fig, Path(folder) / task.name, fmt), float(fig.get_size_inches()[0])
+def _render(key: int, i: int, folder: str, fmt: str) -> tuple[int, Path, float, float]:
+    """Draw task ``i`` of rendering ``key`` into ``folder``: its index, path, width (inches) and CPU seconds."""
+    cpu = time.process_time()
+    job = _STATE[key]
+    task = job.tasks[i]
+    fig = task.build({"state": job.state, "thesis_case": job.thesis_case})
+    path = save_figure(fig, Path(folder) / task.name, fmt)
+    return i, path, float(fig.get_size_inches()[0]), time.process_time() - cpu
 
 
 _WEIGHT = {"thesis": 1.3, "sensitivity": 1.3}
@@ -504,14 +517,18 @@ def _chunk(items: list[tuple[int, str, float]], n: int) -> list[list[int]]:
     return [c for c in chunks if c]
 
 
-def _work(chunk: list[int], folder: str, fmt: str) -> list[tuple[int, Path, float]]:
+def _work(key: int, chunk: list[int], folder: str, fmt: str, first: bool) -> list[tuple[int, Path, float, float]]:
     """One worker's share of the figures, drawn layout by layout (each layout on one reused
-    figure); each finished figure is also put on the inherited progress queue, if any."""
-    queue = _STATE.get("queue")
+    figure), after the rendering's ``prepare()`` in its ``first`` worker; each finished figure is
+    also put on the inherited progress queue of the rendering, if any."""
+    queue = _QUEUES.get(key)
+    prepare = _STATE[key].prepare
     out = []
     with paused_gc():
+        if first and prepare is not None:
+            prepare()
         for i in chunk:
-            out.append(_render(i, folder, fmt))
+            out.append(_render(key, i, folder, fmt))
             if queue is not None:
                 queue.put(out[-1])
     return out
@@ -533,49 +550,100 @@ def warm_matplotlib() -> None:
     FigureCanvasAgg(fig).draw()
 
 
-def render_all(state: FigureState, tasks: list[FigureTask], folder: Path, fmt: str, *, thesis_case: str,
-               on_done: Callable[[str], None] | None = None, workers: int = 2) -> dict[str, list[FigureRef]]:
-    """Render every task into ``folder``, in ``workers`` forked processes where the platform forks,
-    else in this process, calling ``on_done(what)`` per figure; the figure refs by section, in
-    report order.
+_QUEUES: dict[int, Any] = {}
+"""The progress queue of each rendering under way, by its key (inherited by its workers)."""
 
-    Each worker gets whole layouts where the balance allows (:func:`_chunk`), so that it draws
-    the figures of a layout on one figure (:func:`layout`)."""
-    state.tasks = tasks  # type: ignore[attr-defined]
-    state.thesis_case = thesis_case  # type: ignore[attr-defined]
-    _STATE["current"] = state
-    paths: dict[int, Path] = {}
-    widths: dict[int, float] = {}
 
-    def done(i: int, path: Path, width: float) -> None:
-        paths[i], widths[i] = path, width
-        if on_done:
-            on_done(f"figure {tasks[i].name}")
+class Rendering:
+    """Figures being drawn: ``tasks`` rendered into ``folder`` in up to ``workers`` processes forked
+    now (they inherit ``state``), while this process goes on; or, where the platform cannot fork
+    or ``workers`` is 0, here and at once. ``prepare``: called first in the first worker (e.g. to
+    load kernels into the cache while this process compiles another one).
 
-    try:
+    Each worker gets whole layouts where the balance allows (:func:`_chunk`), so that it draws the
+    figures of a layout on one figure (:func:`layout`). ``on_done(name)`` is called in this process
+    per finished figure, from :meth:`drain` (call it when convenient; it does not wait) and
+    :meth:`wait`. Several renderings may run at once.
+    """
+
+    _keys = 0
+
+    def __init__(self, state: FigureState, tasks: list[FigureTask], folder: Path, fmt: str, *,
+                 thesis_case: str = "", workers: int = 2, on_done: Callable[[str], None] | None = None,
+                 prepare: Callable[[], None] | None = None) -> None:
+        Rendering._keys += 1
+        self.key = Rendering._keys
+        self.tasks = tasks
+        self.on_done = on_done
+        self.done: dict[int, tuple[Path, float]] = {}
+        self.cpu = 0.0
+        self._pool = self._stack = None
+        self._futures: list[Any] = []
+        _STATE[self.key] = _Drawing(state, tasks, thesis_case, prepare)
         chunks = _chunk([(i, t.layout or t.name, _WEIGHT.get(t.layout, 1.0)) for i, t in enumerate(tasks)],
                         max(1, workers))
-        if workers > 1 and can_fork() and len(chunks) > 1:
-            warm_matplotlib()
-            queue = _STATE["queue"] = mp.get_context("fork").SimpleQueue()  # inherited by the workers
-            with forked_pool(len(chunks)) as pool:
-                futures = [pool.submit(_work, c, str(folder), fmt) for c in chunks]
+        if not tasks:
+            _STATE.pop(self.key)
+            return
+        if workers > 0 and can_fork():
+            self._queue = _QUEUES[self.key] = mp.get_context("fork").SimpleQueue()  # inherited by the workers
+            self._stack = contextlib.ExitStack()
+            self._pool = self._stack.enter_context(forked_pool(len(chunks)))
+            self._futures = [self._pool.submit(_work, self.key, c, str(folder), fmt, k == 0)
+                             for k, c in enumerate(chunks)]
+            # the workers are forked (all at the first submit): their copies of the state stay
+            _STATE.pop(self.key)
+            _QUEUES.pop(self.key)
+            return
+        try:
+            for k, c in enumerate(chunks):
+                for res in _work(self.key, c, str(folder), fmt, k == 0):
+                    self._finished(*res)
+        finally:
+            _STATE.pop(self.key)
+
+    def _finished(self, i: int, path: Path, width: float, cpu: float) -> None:
+        self.done[i] = (path, width)
+        self.cpu += cpu
+        if self.on_done:
+            self.on_done(f"figure {self.tasks[i].name}")
+
+    def drain(self) -> None:
+        """Report the figures finished so far (does not wait)."""
+        if self._pool is not None:
+            while not self._queue.empty():
+                self._finished(*self._queue.get())
+
+    def wait(self) -> dict[str, tuple[Path, float]]:
+        """Wait for every figure; ``{task name: (path, width in inches)}``. A worker's exception is raised here."""
+        if self._pool is not None:
+            try:
                 while True:
-                    finished = all(f.done() for f in futures)
-                    while not queue.empty():
-                        done(*queue.get())
+                    finished = all(f.done() for f in self._futures)
+                    self.drain()
                     if finished:
                         break
-                    wait(futures, timeout=0.05, return_when=FIRST_COMPLETED)
-                for f in futures:
-                    f.result()  # a worker's exception surfaces here
-        else:
-            for c in chunks:
-                for res in _work(c, str(folder), fmt):
-                    done(*res)
-    finally:
-        _STATE.clear()
+                    wait(self._futures, timeout=0.05, return_when=FIRST_COMPLETED)
+                for f in self._futures:
+                    f.result()
+            finally:
+                self.close()
+        return {self.tasks[i].name: v for i, v in self.done.items()}
+
+    def close(self) -> None:
+        """Stop the workers (at once if they are still drawing; after :meth:`wait`, they are done)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._stack.close()
+            self._pool = None
+
+
+def figure_refs(tasks: list[FigureTask], rendered: dict[str, tuple[Path, float]]) -> dict[str, list[FigureRef]]:
+    """The report's figure refs by section, in the order of ``tasks``, of the figures ``rendered``
+    (:meth:`Rendering.wait` of one or more renderings)."""
     out: dict[str, list[FigureRef]] = {}
-    for i, t in enumerate(tasks):
-        out.setdefault(t.section, []).append(FigureRef(paths[i], t.caption, wide=t.wide, width_in=widths.get(i)))
+    for t in tasks:
+        path, width = rendered[t.name]
+        out.setdefault(t.section, []).append(FigureRef(path, t.caption, wide=t.wide, width_in=width))
     return out
+

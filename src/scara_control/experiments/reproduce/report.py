@@ -504,9 +504,10 @@ def build_report(*, verdicts, alt_verdicts, main, sens, specs, exps, labels, dec
         ". Raw data next to this file: metrics.csv, sensitivity.csv, alternatives.csv, robust_terms.csv, "
         "claims.json" + (f", runs/*.npz ({saved} runs: <code>scara reproduce --save-runs all</code> writes every run "
                          "of the case matrix)" if saved else " (no runs/*.npz: --save-runs none)") +
-        f". Time (wall, CPU of this process and its workers): build {timings.get('build', 0):.1f} s, simulations "
-        f"{timings.get('simulate', 0):.1f} s ({timings.get('simulate_cpu', 0):.1f} s CPU; of which "
-        f"{timings.get('runs', 0):.1f} s writing runs/ while the workers finish), tables "
-        f"{timings.get('tables', 0):.1f} s, figures {timings.get('figures', 0):.1f} s "
-        f"({timings.get('figures_cpu', 0):.1f} s CPU), on {os.cpu_count()} CPUs.", raw=True)
+        f". Time, on {os.cpu_count()} CPUs: build {timings.get('build', 0):.1f} s; simulations "
+        f"{timings.get('simulate', 0):.1f} s of wall time ({timings.get('simulate_cpu', 0):.1f} s of CPU in the runs, "
+        f"in this process and its workers; {timings.get('runs', 0):.1f} s writing runs/ while the workers finish); "
+        f"tables {timings.get('tables', 0):.1f} s; {timings.get('n_figures', 0):.0f} figures "
+        f"({timings.get('figures_cpu', 0):.1f} s of CPU), drawn in worker processes as soon as their data were "
+        f"there, finished {timings.get('figures', 0):.1f} s after the simulations.", raw=True)
     return rep

@@ -17,8 +17,9 @@ import gc
 import math
 import multiprocessing as mp
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +33,8 @@ from scara_control.sim.result import Result
 from scara_control.sim.simulate import simulate
 
 __all__ = ["Job", "Run", "run_jobs", "JobPool", "forked_pool", "paused_gc", "can_fork", "job_cost", "warm_up",
-           "robust_activity", "reaching_decades", "law_decades", "DECADE_LEVELS", "period_options", "BASE_DT"]
+           "warm_aux", "robust_activity", "reaching_decades", "law_decades", "DECADE_LEVELS", "period_options",
+           "BASE_DT"]
 
 BASE_DT = 1e-4
 """Plant step of the main runs, s (and of the period sweep where the period is a multiple of it)."""
@@ -60,6 +62,8 @@ class Run:
     result: Result | None
     metrics: Metrics
     activity: dict[str, np.ndarray] | None
+    cpu: float = 0.0
+    """CPU seconds of the job (simulation, metrics, robust terms) in the process that ran it."""
 
 
 def period_options(exp: Experiment, control_dt: float):
@@ -71,6 +75,7 @@ def period_options(exp: Experiment, control_dt: float):
 
 
 def _run(job: Job) -> Run:
+    cpu = time.process_time()
     exp, ctrl = job.exp, job.exp.controllers[job.index]
     options = exp.options if job.options is None else job.options
     r = simulate(exp.plant, ctrl, exp.reference, exp.t_final, options=options, q0=exp.q0, qd0=exp.qd0,
@@ -80,7 +85,7 @@ def _run(job: Job) -> Run:
     r.meta["case"] = case.to_dict()
     m = compute_metrics(r, exp.metrics)
     act = robust_activity(r, ctrl) if job.keep else None
-    return Run(job.tag, ctrl.name, case, r if job.keep else None, m, act)
+    return Run(job.tag, ctrl.name, case, r if job.keep else None, m, act, time.process_time() - cpu)
 
 
 def job_cost(job: Job) -> float:
@@ -109,6 +114,32 @@ def warm_up(exps: Sequence[Experiment]) -> None:
                          qd0=exp.qd0, perturbations=exp.perturbations, label=ctrl.name)
             robust_activity(r, ctrl)
             compute_metrics(r, exp.metrics.replace(t_ss=None))
+
+
+def warm_aux(exps: Sequence[Experiment]) -> None:
+    """Load (or compile) the kernels that the runs' post-processing calls, without running a
+    simulation: the metrics of a series, the controllers' models' mass matrices (robust-term
+    shares) and the reaching rates (:func:`law_decades`). Called in a worker while this process
+    loads (or, on a fresh machine, compiles) the simulator in :func:`warm_up`: the two compiles
+    overlap, and :func:`warm_up` then finds these in numba's cache."""
+    n = 16
+    z = np.zeros((n, 4))
+    fake = Result(t=np.arange(n) * 1e-4, q=z, qd=z, q_ref=z, qd_ref=z, qdd_ref=z, u=z, s=z, k=z,
+                  meta={"dt": 1e-4, "control_dt": 1e-4})
+    seen: set[Any] = set()
+    for exp in exps:
+        key = exp.metrics
+        if key not in seen:
+            seen.add(key)
+            compute_metrics(fake, exp.metrics.replace(t_ss=None))
+        for ctrl in exp.controllers:
+            model = getattr(ctrl, "model", None)
+            if model is not None and type(model) not in seen:
+                seen.add(type(model))
+                model.mass_matrix(z)
+            if isinstance(ctrl, SMC | FuzzySMC) and (type(ctrl), getattr(ctrl, "scheduler", None)) not in seen:
+                seen.add((type(ctrl), getattr(ctrl, "scheduler", None)))
+                ctrl.reaching_rate(0.5, 0)
 
 
 @contextlib.contextmanager
@@ -152,8 +183,10 @@ class JobPool:
     (:meth:`submit`, for jobs that keep no series: their Run crosses the process boundary).
 
     Use as a context manager; call :meth:`submit` before this process starts any thread (fork
-    copies only the calling thread). Where the platform cannot fork, or ``workers`` is 0,
-    submitted jobs run in this process when their results are collected.
+    copies only the calling thread; the pool's own thread, started then, only waits for results
+    and calls ``on_done``, so processes forked later, e.g. figure workers, inherit no lock of it
+    that they use). Where the platform cannot fork, or ``workers`` is 0, submitted jobs run in
+    this process when their results are collected.
     """
 
     def __init__(self, workers: int = 2) -> None:
@@ -174,20 +207,24 @@ class JobPool:
             self._pool.shutdown(wait=True, cancel_futures=True)
         self._stack.close()
 
-    def submit(self, jobs: Sequence[Job], on_done: Callable[[Run], None] | None = None) -> None:
-        """Queue metrics-only jobs for the workers, costliest first (the pool's load balances)."""
+    def submit(self, jobs: Sequence[Job], on_done: Callable[[Run], None] | None = None) -> list[Future]:
+        """Queue metrics-only jobs for the workers, costliest first (the pool's load balances),
+        after those submitted before; their futures (empty where the jobs run later, here)."""
         for job in jobs:
             if job.keep:
                 raise ValueError(f"job {job.tag} keeps its series: run it with run_here")
         order = sorted(range(len(jobs)), key=lambda i: -job_cost(jobs[i]))
         if self._pool is None:
             self._later += [(jobs[i], on_done) for i in order]
-            return
+            return []
+        futures = []
         for i in order:
             fut = self._pool.submit(_run_in_worker, jobs[i])
             if on_done is not None:
                 fut.add_done_callback(lambda f: self._report(on_done, f))
-            self._futures.append(fut)
+            futures.append(fut)
+        self._futures += futures
+        return futures
 
     def _report(self, on_done: Callable[[Run], None], fut: Future) -> None:
         if fut.cancelled() or fut.exception() is not None:
@@ -202,12 +239,18 @@ class JobPool:
                 on_done(run)
         return run
 
-    def results(self) -> list[Run]:
-        """The submitted jobs' runs, waiting for them (costliest first; each carries its tag)."""
+    def results(self, idle: Callable[[], None] | None = None) -> list[Run]:
+        """The submitted jobs' runs, waiting for them (in the order submitted; each carries its
+        tag), calling ``idle()`` every 50 ms and after each finished job while waiting."""
         if self._pool is None:
             runs = [self.run_here(job, done) for job, done in self._later]
             self._later = []
             return runs
+        pending = set(self._futures)
+        while pending:
+            _, pending = wait(pending, timeout=0.05 if idle else None, return_when=FIRST_COMPLETED)
+            if idle is not None:
+                idle()
         return [f.result() for f in self._futures]
 
 
@@ -246,15 +289,17 @@ def robust_activity(result: Result, controller: Any) -> dict[str, np.ndarray] | 
     """
     if not isinstance(controller, SMC | ExponentialSMC | FuzzySMC):
         return None
-    ok = np.all(np.isfinite(result.s), axis=1) & np.all(np.isfinite(result.u), axis=1)
-    s, k, u, q = result.s[ok], result.k[ok], result.u[ok], result.q[ok]
+    s, k, u, q = result.s, result.k, result.u, result.q
+    ok = np.isfinite(s).all(axis=1) & np.isfinite(u).all(axis=1)
+    if not ok.all():  # copies only where a sample is not finite (a diverged run)
+        s, k, u, q = s[ok], k[ok], u[ok], q[ok]
     Q = np.asarray(controller.Q, dtype=float)
     if isinstance(controller, SMC):
         phi = np.sign(s)
     else:
         a = np.abs(s)
-        with np.errstate(divide="ignore", over="ignore", under="ignore"):
-            phi = np.where(a > 0.0, np.exp(-float(controller.alpha) / np.where(a > 0, a, 1.0)), 0.0) * np.sign(s)
+        with np.errstate(over="ignore", under="ignore"):  # at s = 0: sgn(s) = 0 makes the term 0
+            phi = np.exp(-float(controller.alpha) / np.where(a > 0, a, 1.0)) * np.sign(s)
     M = controller.model.mass_matrix(np.ascontiguousarray(q))
     total = np.maximum(np.sum(np.abs(u), axis=0), 1e-300)
     sw = np.einsum("nij,nj->ni", M, Q * phi)
