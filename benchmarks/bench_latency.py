@@ -1,7 +1,8 @@
 """Interactive latency: start-up of the ``scara`` command and of the package, a short simulation
 end to end, the fixed cost of one ``simulate()`` call, and (optionally) ``scara reproduce``.
 
-Run: ``python benchmarks/bench_latency.py [--repeats N] [--reproduce] [--json FILE] [--breakdown]``.
+Run: ``python benchmarks/bench_latency.py [--repeats N] [--reproduce [--reproduce-repeats N]] [--json FILE]
+[--breakdown]``.
 
 Every figure except ``simulate()`` is the median wall time of ``--repeats`` fresh processes (each
 started with ``subprocess``, timed from the parent, so interpreter start-up is included), measured
@@ -15,8 +16,10 @@ in one run beside ``python -c "import numpy"``, the unit of the "x numpy" column
 * ``simulate()`` fixed cost: in one process, after a warm-up, the median of ``--calls`` calls of
   ``simulate(plant, FSMC, thesis_reference(), 0.001)`` (11 control samples);
 * ``scara reproduce`` (with ``--reproduce``): cold (``NUMBA_CACHE_DIR`` a new, empty folder: every
-  kernel compiled, as on a fresh install) and then warm (the same folder, filled), each once, with
-  ``--quiet`` into a temporary folder.
+  kernel compiled, as on a fresh install) and then warm (the same folder, filled), with
+  ``--quiet`` into a temporary folder; ``--reproduce-repeats`` such pairs (a new folder each), the
+  medians; then ``reproduce(t_final=0.5)`` in a fresh process, warm, its own stage times
+  (simulations, and figures finished after the simulations), the medians of as many processes.
 
 ``--breakdown`` adds the largest cumulative imports of the warm ``scara simulate`` (``python -X
 importtime``): what the remaining start-up is spent on. The CPU model (``lscpu``) and the load
@@ -63,6 +66,14 @@ for _ in range(int(sys.argv[1])):
     simulate(plant, ctrl, ref, 0.001)
     times.append(time.perf_counter() - t)
 print(json.dumps({"median_s": statistics.median(times), "min_s": min(times)}))
+"""
+
+
+_REPRODUCE_STAGES = r"""
+import json, sys, tempfile
+from scara_control.experiments.reproduce import reproduce
+out = reproduce(tempfile.mkdtemp(), quiet=True, t_final=float(sys.argv[1]))
+print(json.dumps(out.timings))
 """
 
 
@@ -118,6 +129,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7, help="fresh processes per figure (default 7)")
     ap.add_argument("--calls", type=int, default=2000, help="simulate() calls for its fixed cost (default 2000)")
     ap.add_argument("--reproduce", action="store_true", help="also time scara reproduce, cold and warm (minutes)")
+    ap.add_argument("--reproduce-repeats", type=int, default=3,
+                    help="cold/warm pairs of scara reproduce, and stage-time processes at t_final 0.5 (default 3)")
     ap.add_argument("--breakdown", action="store_true", help="list the largest imports of scara simulate")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
     args = ap.parse_args()
@@ -148,13 +161,34 @@ def main() -> None:
         breakdown = import_breakdown([*sim[1:], "--quiet"] if scara[0] == py else
                                      ["-m", "scara_control.cli", *sim[1:], "--quiet"]) if args.breakdown else []
         if args.reproduce:
-            cache = Path(tmp) / "numba-cache"
-            cache.mkdir()
-            env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
-            rep = [*scara, "reproduce", "--quiet", "--out", str(Path(tmp) / "report")]
-            rows.append(("scara reproduce, cold (empty numba cache)", wall(rep, env=env), "once"))
-            shutil.rmtree(Path(tmp) / "report")
-            rows.append(("scara reproduce, warm (cache filled)", wall(rep, env=env), "once"))
+            cold, warm, stages = [], [], []
+            n = args.reproduce_repeats
+            for k in range(n):
+                cache = Path(tmp) / f"numba-cache-{k}"
+                cache.mkdir()
+                env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+                rep = [*scara, "reproduce", "--quiet", "--out", str(Path(tmp) / "report")]
+                cold.append(wall(rep, env=env))
+                shutil.rmtree(Path(tmp) / "report")
+                warm.append(wall(rep, env=env))
+                shutil.rmtree(Path(tmp) / "report")
+            for _ in range(n):  # the warm cache of the last pair
+                proc = subprocess.run([py, "-c", _REPRODUCE_STAGES, "0.5"], capture_output=True, text=True, env=env,
+                                      check=True)
+                stages.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+            def spread(xs: list[float]) -> str:
+                return f"median of {len(xs)}: " + ", ".join(f"{x:.1f}" for x in sorted(xs)) + " s"
+
+            def med(key: str) -> float:
+                return statistics.median(s[key] for s in stages)
+
+            rows.append(("scara reproduce, cold (empty numba cache)", statistics.median(cold), spread(cold)))
+            rows.append(("scara reproduce, warm (cache filled)", statistics.median(warm), spread(warm)))
+            sim, fig = med("simulate"), med("figures")
+            rows.append(("reproduce(t_final=0.5), warm: simulations stage", sim,
+                         f"median of {n} processes; {med('simulate_cpu'):.1f} s CPU in the runs"))
+            rows.append(("reproduce(t_final=0.5), warm: figures finished after the simulations", fig,
+                         f"{fig / sim:.2f}x the simulations; {med('figures_cpu'):.1f} s CPU in the figures"))
 
     print(f"CPU: {cpu_model()}; load average {load_average()}; Python {platform.python_version()}; "
           f"{args.repeats} fresh processes per figure")

@@ -24,6 +24,7 @@ computed while the last figures are drawn.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -45,6 +46,7 @@ from scara_control.experiments.reproduce.runs import (
     Job,
     JobPool,
     Run,
+    heap_for_large_arrays,
     law_decades,
     paused_gc,
     period_options,
@@ -240,7 +242,10 @@ def reproduce(
         for rendering in renderings:
             rendering.drain()
 
-    try:
+    with contextlib.ExitStack() as cleanup:
+        cleanup.enter_context(heap_for_large_arrays())  # the runs allocate and free many arrays of a few MB
+        cleanup.callback(progress.close)
+        cleanup.callback(lambda: [rendering.close() for rendering in renderings])  # workers stopped on an error
         # -------------------------------------------------------------- simulate (figures as their data come)
         t1 = time.perf_counter()
 
@@ -350,9 +355,5 @@ def reproduce(
         path = report.write(out / "report.html")
         timings["report"] = time.perf_counter() - t4
         progress.step("report")
-    finally:
-        for rendering in renderings:
-            rendering.close()
-        progress.close()
     timings["total"] = time.perf_counter() - t0
     return ReproduceOutput(path, verdict_data["claims"], flat, timings)
