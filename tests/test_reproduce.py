@@ -164,10 +164,14 @@ def test_reproduce_is_deterministic(tmp_path):
     kw = dict(t_final=0.2, quiet=True, models=("thesis",), sensitivity=(1e-4, 2e-4, 5e-4), alternatives=False,
               save_runs=False)
     reproduce(tmp_path / "1", **kw)
-    reproduce(tmp_path / "2", **{**kw, "workers": 0})  # everything in one process: the same numbers
+    # everything in one process (and runs/ written this time): the same numbers and figures
+    reproduce(tmp_path / "2", **{**kw, "workers": 0, "save_runs": "main"})
     for f in ("claims.json", "metrics.csv", "sensitivity.csv", "alternatives.csv", "robust_terms.csv"):
         assert (tmp_path / "1" / f).read_text() == (tmp_path / "2" / f).read_text()
+    figures = [sorted(p.name for p in (tmp_path / d / "figures").iterdir()) for d in ("1", "2")]
+    assert figures[0] == figures[1] and any(n.startswith("sensitivity_") for n in figures[0])
     assert not list((tmp_path / "1" / "runs").glob("*.npz"))  # save_runs=False: none
+    assert list((tmp_path / "2" / "runs").glob("*.npz"))
 
 
 def test_animate_a_saved_run(report_dir, tmp_path):

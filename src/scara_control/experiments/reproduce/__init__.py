@@ -276,7 +276,7 @@ def reproduce(
                 """Report finished figures; draw the sweep's once it is done."""
                 nonlocal sens_drawn
                 drain()
-                if not sens_drawn and all(f.done() for f in sens_futures):
+                if not sens_drawn and sens_futures and all(f.done() for f in sens_futures):
                     sens_drawn = True
                     render(F.FigureState(labels=labels, sensitivity=_sensitivity(
                         [f.result() for f in sens_futures], claim_keys, sensitivity)), min(workers, 1))
