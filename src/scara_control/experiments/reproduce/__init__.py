@@ -180,14 +180,36 @@ def reproduce(
     # ------------------------------------------------------------------ build the cases
     exps: dict[tuple[str, str], Any] = {}
     specs: list[CaseSpec] = []
-    for spec in cases:
-        first = build(spec, STARTS[0], t_final=t_final)
-        if first.plant.name not in models:
-            continue
-        specs.append(spec)
-        exps[(spec.key, STARTS[0])] = first
-        for start in STARTS[1:]:
-            exps[(spec.key, start)] = build(spec, start, t_final=t_final)
+    renderings: list[F.Rendering] = []
+    progress: _Progress | None = None
+
+    def fig_done(name: str) -> None:
+        if progress is not None:
+            progress.step(name)
+
+    try:
+        for spec in cases:
+            first = build(spec, STARTS[0], t_final=t_final)
+            if first.plant.name not in models:
+                continue
+            if not specs:
+                # the fuzzy sets' figures need no run: a worker draws them now, beside the build, after
+                # loading (or compiling) the post-processing's kernels, while this process goes on to
+                # load (or compile) the simulator's
+                fsmc = next((c for c in first.controllers if c.name == "FSMC"), None)
+                static = F.FigureState(scheduler=getattr(fsmc, "scheduler", None))
+                renderings.append(F.Rendering(static, F.figure_tasks(static, thesis_case="", compare_cases=()),
+                                              figdir, fmt, workers=min(workers, 1), on_done=fig_done,
+                                              prepare=lambda: warm_aux([build(c, STARTS[0], t_final=t_final)
+                                                                        for c in cases])))
+            specs.append(spec)
+            exps[(spec.key, STARTS[0])] = first
+            for start in STARTS[1:]:
+                exps[(spec.key, start)] = build(spec, start, t_final=t_final)
+    except BaseException:
+        for rendering in renderings:
+            rendering.close()
+        raise
     if not specs:
         raise ValueError(f"no case of the matrix has a plant among {models}")
     claim_keys = [s.key for s in specs if s.role == "claims"]
@@ -224,19 +246,18 @@ def reproduce(
                                                                 .replace("/", "_") + ".npz")
              for (key, start), exp in exps.items() for i in range(len(exp.controllers))
              if save_runs == "all" or (save_runs == "main" and key in compare and start == ON_REF)}
-    progress = _Progress(quiet, len(local) + len(remote) + len(saves) + 4)
+    progress = _Progress(quiet, len(local) + len(remote) + len(saves) + 4 + len(renderings[0].tasks))
     ref_exp = exps[(specs[0].key, ON_REF)]
     by_name = {c.name: c for c in ref_exp.controllers}
     scheduler = getattr(by_name.get("FSMC"), "scheduler", None)
     thesis_case = claim_keys[0]
-    renderings: list[F.Rendering] = []
 
-    def render(state: F.FigureState, n_workers: int, prepare: Any = None) -> None:
+    def render(state: F.FigureState, n_workers: int) -> None:
         """Start drawing the figures that ``state`` has the data for, in worker processes."""
         tasks_ = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
         progress.add(len(tasks_))
         renderings.append(F.Rendering(state, tasks_, figdir, fmt, thesis_case=thesis_case, workers=n_workers,
-                                      on_done=progress.step, prepare=prepare))
+                                      on_done=progress.step))
 
     def drain() -> None:
         for rendering in renderings:
@@ -252,9 +273,6 @@ def reproduce(
         def done(run: Run) -> None:
             progress.step(f"{run.tag[0]} {'/'.join(str(x) for x in run.tag[1:])} {run.controller}")
 
-        # the fuzzy sets' figures need no run: a worker draws them, after loading (or compiling) the
-        # post-processing's kernels while this process loads (or compiles) the simulator's
-        render(F.FigureState(scheduler=scheduler), min(workers, 1), prepare=lambda: warm_aux(all_exps))
         warm_up(all_exps)  # kernels loaded once, before the workers fork
         with JobPool(workers) as pool:
             sens_futures = pool.submit([j for j in remote if j.tag[0] == "sens"], done)  # first: for their figures
