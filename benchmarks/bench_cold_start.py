@@ -1,6 +1,6 @@
 """Cold start: import time, first-call compile time and cached-load time of the compiled kernels.
 
-Run: ``python benchmarks/bench_cold_start.py [--repeats N]``.
+Run: ``python benchmarks/bench_cold_start.py [--repeats N] [--scenario NAME ...]``.
 
 Every scenario runs in fresh subprocesses with ``NUMBA_CACHE_DIR`` set to a new temporary
 directory: the first process finds the cache empty and compiles ("cold", what a fresh machine
@@ -132,12 +132,14 @@ def summary(runs: list[dict], key: str) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="First-call compile time vs cached load of the compiled kernels.")
     ap.add_argument("--repeats", type=int, default=3, help="fresh cache directories per scenario (default 3)")
+    ap.add_argument("--scenario", nargs="+", choices=SCENARIOS, default=list(SCENARIOS),
+                    help="scenarios to run (default: all); the others keep their stored results")
     ap.add_argument("--out", default=str(HERE / "results" / "latest.json"),
                     help="JSON file to update (key 'cold_start'; other keys are kept)")
     args = ap.parse_args(argv)
     print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
     results: dict = {"repeats": args.repeats, "loadavg_before": list(os.getloadavg()), "scenarios": {}}
-    for scenario in SCENARIOS:
+    for scenario in args.scenario:
         cold, cached = [], []
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory() as d:
@@ -162,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     doc = json.loads(out.read_text()) if out.exists() else {}
+    kept = {k: v for k, v in doc.get("cold_start", {}).get("scenarios", {}).items() if k not in args.scenario}
+    results["scenarios"] = {**kept, **results["scenarios"]}
     doc["cold_start"] = results
     out.write_text(json.dumps(doc, indent=2))
     print(f"updated {out} (key 'cold_start')")
