@@ -160,6 +160,39 @@ def test_bad_arguments(argv, fragment, tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
+def test_an_error_after_the_first_case_stops_the_figure_worker_already_started(tmp_path, monkeypatch):
+    """The fuzzy sets' figures start in a worker once the first case is built: a case that does
+    not build later on (here the period sweep's) still fails with its own error, and the worker
+    is stopped (its rendering closed) before the error leaves ``reproduce``."""
+    import scara_control.experiments.reproduce as rp
+    from scara_control.experiments.reproduce import figures as F
+
+    build = rp.build
+
+    def failing_build(spec, start, *, t_final=None, extra=None):
+        if t_final is not None:  # only the sweep's builds get a horizon here
+            raise ValueError("the sweep's case does not build")
+        return build(spec, start, t_final=t_final, extra=extra)
+
+    started, closed = [], []
+    init, close = F.Rendering.__init__, F.Rendering.close
+
+    def recorded_init(self, *args, **kwargs):
+        started.append(self)
+        init(self, *args, **kwargs)
+
+    def recorded_close(self):
+        closed.append(self)
+        close(self)
+
+    monkeypatch.setattr(rp, "build", failing_build)
+    monkeypatch.setattr(F.Rendering, "__init__", recorded_init)
+    monkeypatch.setattr(F.Rendering, "close", recorded_close)
+    with pytest.raises(ValueError, match="the sweep's case does not build"):
+        reproduce(tmp_path, models=("thesis",), quiet=True, alternatives=False, sensitivity=(1e-4,))
+    assert len(started) == 1 and closed == started
+
+
 def test_reproduce_is_deterministic(tmp_path):
     kw = dict(t_final=0.2, quiet=True, models=("thesis",), sensitivity=(1e-4, 2e-4, 5e-4), alternatives=False,
               save_runs=False)

@@ -206,62 +206,62 @@ def reproduce(
             exps[(spec.key, STARTS[0])] = first
             for start in STARTS[1:]:
                 exps[(spec.key, start)] = build(spec, start, t_final=t_final)
-    except BaseException:
+        if not specs:
+            raise ValueError(f"no case of the matrix has a plant among {models}")
+        claim_keys = [s.key for s in specs if s.role == "claims"]
+
+        local: list[Job] = []  # the case matrix: whole series kept, run in this process
+        for (key, start), exp in exps.items():
+            local += [Job(("main", key, start), exp, i) for i in range(len(exp.controllers))]
+        remote: list[Job] = []  # metrics only: the worker processes
+        sweep_t = SENSITIVITY_T_FINAL if t_final is None else min(SENSITIVITY_T_FINAL, float(t_final))
+        for spec in specs:
+            if spec.sensitivity:
+                exp = build(spec, ON_REF, t_final=sweep_t)
+                remote += [Job(("sens", spec.key, cdt), exp, i, period_options(exp, cdt), keep=False)
+                           for i in range(len(exp.controllers)) for cdt in sensitivity]
+        if alternatives:
+            for spec in specs:
+                if spec.role != "claims":
+                    continue
+                for start in STARTS:
+                    base = exps[(spec.key, start)]
+                    fi = controller_index(base, "FSMC")
+                    for vname, (ov, _) in FSMC_VARIANTS.items():
+                        extra = {f"controllers[{fi}].{k}": v for k, v in ov.items()}
+                        exp = build(spec, start, t_final=t_final, extra=extra)
+                        remote.append(Job(("variant", vname, spec.key, start), exp, fi, keep=False))
+                    exp = build(spec, start, t_final=t_final, extra={"reference": SINUSOID_REFERENCE})
+                    remote += [Job(("variant", "sinusoid reference", spec.key, start), exp, i, keep=False)
+                               for i in range(len(exp.controllers))]
+        all_exps = [j.exp for j in local + remote]
+        timings["build"] = time.perf_counter() - t0
+
+        compare = tuple(s.key for s in specs if s.role == "claims" and s.figures)
+        saves = {(key, start, exp.controllers[i].name): rundir / (run_name(key, start, exp.controllers[i].name)
+                                                                    .replace("/", "_") + ".npz")
+                 for (key, start), exp in exps.items() for i in range(len(exp.controllers))
+                 if save_runs == "all" or (save_runs == "main" and key in compare and start == ON_REF)}
+        progress = _Progress(quiet, len(local) + len(remote) + len(saves) + 4 + len(renderings[0].tasks))
+        ref_exp = exps[(specs[0].key, ON_REF)]
+        by_name = {c.name: c for c in ref_exp.controllers}
+        scheduler = getattr(by_name.get("FSMC"), "scheduler", None)
+        thesis_case = claim_keys[0]
+
+        def render(state: F.FigureState, n_workers: int) -> None:
+            """Start drawing the figures that ``state`` has the data for, in worker processes."""
+            tasks_ = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
+            progress.add(len(tasks_))
+            renderings.append(F.Rendering(state, tasks_, figdir, fmt, thesis_case=thesis_case, workers=n_workers,
+                                          on_done=progress.step))
+
+        def drain() -> None:
+            for rendering in renderings:
+                rendering.drain()
+    except BaseException:  # the fuzzy sets' worker stopped on an error before the pipeline's own cleanup
         for rendering in renderings:
             rendering.close()
         raise
-    if not specs:
-        raise ValueError(f"no case of the matrix has a plant among {models}")
-    claim_keys = [s.key for s in specs if s.role == "claims"]
-
-    local: list[Job] = []  # the case matrix: whole series kept, run in this process
-    for (key, start), exp in exps.items():
-        local += [Job(("main", key, start), exp, i) for i in range(len(exp.controllers))]
-    remote: list[Job] = []  # metrics only: the worker processes
-    sweep_t = SENSITIVITY_T_FINAL if t_final is None else min(SENSITIVITY_T_FINAL, float(t_final))
-    for spec in specs:
-        if spec.sensitivity:
-            exp = build(spec, ON_REF, t_final=sweep_t)
-            remote += [Job(("sens", spec.key, cdt), exp, i, period_options(exp, cdt), keep=False)
-                       for i in range(len(exp.controllers)) for cdt in sensitivity]
-    if alternatives:
-        for spec in specs:
-            if spec.role != "claims":
-                continue
-            for start in STARTS:
-                base = exps[(spec.key, start)]
-                fi = controller_index(base, "FSMC")
-                for vname, (ov, _) in FSMC_VARIANTS.items():
-                    extra = {f"controllers[{fi}].{k}": v for k, v in ov.items()}
-                    exp = build(spec, start, t_final=t_final, extra=extra)
-                    remote.append(Job(("variant", vname, spec.key, start), exp, fi, keep=False))
-                exp = build(spec, start, t_final=t_final, extra={"reference": SINUSOID_REFERENCE})
-                remote += [Job(("variant", "sinusoid reference", spec.key, start), exp, i, keep=False)
-                           for i in range(len(exp.controllers))]
-    all_exps = [j.exp for j in local + remote]
-    timings["build"] = time.perf_counter() - t0
-
-    compare = tuple(s.key for s in specs if s.role == "claims" and s.figures)
-    saves = {(key, start, exp.controllers[i].name): rundir / (run_name(key, start, exp.controllers[i].name)
-                                                                .replace("/", "_") + ".npz")
-             for (key, start), exp in exps.items() for i in range(len(exp.controllers))
-             if save_runs == "all" or (save_runs == "main" and key in compare and start == ON_REF)}
-    progress = _Progress(quiet, len(local) + len(remote) + len(saves) + 4 + len(renderings[0].tasks))
-    ref_exp = exps[(specs[0].key, ON_REF)]
-    by_name = {c.name: c for c in ref_exp.controllers}
-    scheduler = getattr(by_name.get("FSMC"), "scheduler", None)
-    thesis_case = claim_keys[0]
-
-    def render(state: F.FigureState, n_workers: int) -> None:
-        """Start drawing the figures that ``state`` has the data for, in worker processes."""
-        tasks_ = F.figure_tasks(state, thesis_case=thesis_case, compare_cases=compare)
-        progress.add(len(tasks_))
-        renderings.append(F.Rendering(state, tasks_, figdir, fmt, thesis_case=thesis_case, workers=n_workers,
-                                      on_done=progress.step))
-
-    def drain() -> None:
-        for rendering in renderings:
-            rendering.drain()
 
     with contextlib.ExitStack() as cleanup:
         cleanup.enter_context(heap_for_large_arrays())  # the runs allocate and free many arrays of a few MB
