@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from scara_control.argtypes import positive_float, positive_int
 from scara_control.experiments.tune.cli import add_tune_parser
 
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_USAGE", "EXIT_INTERRUPTED"]
@@ -37,26 +38,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 # ============================================================================ argument types
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
-
-
 def _add_set_option(p: argparse.ArgumentParser, example: str) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help=f"change a config value before validation, e.g. {example} (repeatable; values are TOML, or "
@@ -74,7 +55,7 @@ def add_reproduce_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--format", choices=FIGURE_FORMATS, default="png", help="figure format")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--animate", action="store_true", help="also write an animation of the FSMC run (GIF)")
-    p.add_argument("--t-final", type=_positive_float, default=None, metavar="SECONDS",
+    p.add_argument("--t-final", type=positive_float, default=None, metavar="SECONDS",
                    help="shorten every run (quick check; default: the thesis's 4 s)")
     p.add_argument("--save-runs", choices=("all", "main", "none"), default="main",
                    help="runs/*.npz to write: every run of the case matrix, the on-reference runs of the cases "
@@ -172,7 +153,7 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
                             "cluster on this machine). Dask pickles: that scheduler and its workers run the code they "
                             "are sent and are trusted; use only a cluster of your own")
     where.add_argument("--local", action="store_true", help="run in this process, without Dask (small sweeps, tests)")
-    p.add_argument("--workers", metavar="N", type=_positive_int, default=None,
+    p.add_argument("--workers", metavar="N", type=positive_int, default=None,
                    help="worker processes of the local Dask cluster (default: one per CPU)")
     p.add_argument("--dashboard", action="store_true",
                    help="serve the local cluster's Dask dashboard (on 127.0.0.1; default: none)")
@@ -204,7 +185,7 @@ def add_animate_parser(sub: Any) -> argparse.ArgumentParser:
                                    "with the reference and the path the tool took.")
     p.add_argument("result", metavar="RESULT", help="a result file written by scara simulate/reproduce")
     p.add_argument("--out", default=None, metavar="FILE", help="output .gif or .mp4 (default: RESULT.gif)")
-    p.add_argument("--fps", type=_positive_float, default=25.0, help="frames per second (default: 25)")
+    p.add_argument("--fps", type=positive_float, default=25.0, help="frames per second (default: 25)")
     p.set_defaults(func=cmd_animate)
     return p
 

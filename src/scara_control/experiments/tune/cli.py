@@ -11,27 +11,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from scara_control.argtypes import positive_int, seed
+
 __all__ = ["add_tune_parser", "cmd_tune"]
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
-
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**63), got {text!r}") from None
-    if not 0 <= v < 2**63:
-        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**63), got {text!r}")
-    return v
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -62,9 +44,9 @@ def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("config", metavar="CONFIG", help="tuning config (TOML)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: the config's [output] dir, else scara-tune)")
-    p.add_argument("--trials", metavar="N", type=_positive_int, default=None,
+    p.add_argument("--trials", metavar="N", type=positive_int, default=None,
                    help="total number of trials of the study (default: [tune] trials)")
-    p.add_argument("--workers", metavar="N", type=_positive_int, default=1,
+    p.add_argument("--workers", metavar="N", type=positive_int, default=1,
                    help="worker processes on this machine (default: 1, in this process; each uses "
                         "CPUs/N threads for its simulations)")
     p.add_argument("--storage", metavar="URL", default=None,
@@ -72,7 +54,7 @@ def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
                         "(postgresql://..., mysql://..., redis://..., grpc://HOST:PORT); default DIR/study.journal")
     p.add_argument("--resume", action="store_true",
                    help="continue the study in the storage (or join it from another process or machine)")
-    p.add_argument("--seed", metavar="S", type=_seed, default=None, help="sampler seed (default: [tune] seed)")
+    p.add_argument("--seed", metavar="S", type=seed, default=None, help="sampler seed (default: [tune] seed)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="change a config value before validation, [tune] included, e.g. --set tune.trials=20 "
