@@ -22,21 +22,20 @@ def positive_float(text: str) -> float:
 
 def positive_int(text: str) -> int:
     """An integer >= 1."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
+    return _integer(text, 1, None, "a positive integer")
 
 
 def seed(text: str) -> int:
     """An integer in ``[0, 2**63)`` (a NumPy/Optuna seed)."""
+    return _integer(text, 0, 2**63, "an integer in [0, 2**63)")
+
+
+def _integer(text: str, low: int, high: int | None, expected: str) -> int:
+    """``int(text)`` in ``[low, high)`` (no upper bound if ``high`` is None), else an error naming ``expected``."""
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**63), got {text!r}") from None
-    if not 0 <= v < 2**63:
-        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**63), got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if v < low or (high is not None and v >= high):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
     return v
