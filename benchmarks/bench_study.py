@@ -18,23 +18,16 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 from unittest import mock
 
-ROOT = Path(__file__).resolve().parent.parent
-STUDY = ROOT / "studies" / "payload_and_disturbance.toml"
+HERE = Path(__file__).resolve().parent
+STUDY = HERE.parent / "studies" / "payload_and_disturbance.toml"
+sys.path.insert(0, str(HERE))
 
-
-def cpu_model() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    names = [line.split(":", 1)[1].strip() for line in out.splitlines() if line.startswith("Model name")]
-    return names[0] if names else "unknown"
+from bench_latency import cpu_model  # noqa: E402  (the benchmarks' one lscpu reader)
 
 
 def run_study(sweep, kernel: str) -> tuple[float, float]:
