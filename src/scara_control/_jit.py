@@ -22,7 +22,9 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numba
+from numba.core.caching import FunctionCache
 from numba.core.registry import CPUDispatcher
+from numba.core.runtime import rtsys
 
 __all__ = ["njit", "JIT_ENABLED"]
 
@@ -55,18 +57,53 @@ def njit(fn: F | None = None, *, allocates: bool = False, **options: Any) -> Any
     def wrap(f: F) -> F:
         if not JIT_ENABLED:
             return f
-        if inlined:
-            # what numba.njit(**opts) builds, with the dispatcher class below
-            target_options = {"nopython": True, **{k: v for k, v in opts.items() if k != "cache"}}
-            disp = _InlinedDispatcher(py_func=f, locals={}, targetoptions=target_options)
-            disp.enable_caching()
-            return _plain_argument_types(disp)  # type: ignore[no-any-return]
-        return _plain_argument_types(numba.njit(**opts)(f))  # type: ignore[no-any-return]
+        # what numba.njit(**opts) builds, with the dispatcher classes below
+        target_options = {"nopython": True, **{k: v for k, v in opts.items() if k != "cache"}}
+        cls = _InlinedDispatcher if inlined else _Dispatcher
+        disp = cls(py_func=f, locals={}, targetoptions=target_options)
+        disp.enable_caching()
+        return _plain_argument_types(disp)  # type: ignore[no-any-return]
 
     return wrap(fn) if fn is not None else wrap
 
 
-class _InlinedDispatcher(CPUDispatcher):
+# numba's private pieces that _MachineCodeCache uses; if a numba release drops them, kernels load
+# the way numba loads them (slower start-up, same results)
+_FAST_LOAD = (os.environ.get("SCARA_NUMBA_FAST_LOAD", "1") not in ("0", "false", "no")
+              and hasattr(FunctionCache, "_load_overload")
+              and hasattr(FunctionCache, "_guard_against_spurious_io_errors"))
+
+
+class _MachineCodeCache(FunctionCache):
+    """numba's on-disk cache of a kernel, loading machine code without importing the compiler's
+    lowering registries first.
+
+    Before it loads a cached kernel, numba refreshes the target context: it imports every
+    lowering registry (``numba.np.arraymath``, which imports ``scipy.linalg``, ``numba.typed``,
+    ``numba.np.random``, ...), 0.36 s of a warm ``scara simulate`` that takes 0.9 s (measured).
+    Those registries are needed to *compile*, and every compile refreshes the contexts itself
+    (numba's ``CompilerBase.__init__``); loading machine code only needs the runtime (NRT)
+    symbols, which :func:`load_overload` still initialises. Set ``SCARA_NUMBA_FAST_LOAD=0`` to
+    load the way numba does.
+    """
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        if not _FAST_LOAD:
+            return super().load_overload(sig, target_context)
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+        return None  # the guard swallowed an I/O error: numba compiles instead
+
+
+class _Dispatcher(CPUDispatcher):
+    """numba's CPU dispatcher, its cache a :class:`_MachineCodeCache`."""
+
+    def enable_caching(self) -> None:
+        self._cache = _MachineCodeCache(self.py_func)
+
+
+class _InlinedDispatcher(_Dispatcher):
     """The dispatcher of a kernel that is only ever inlined into compiled callers: compiled
     without a CPython entry point, so a call from Python runs the interpreted source instead
     (the compiled callee cannot be entered from Python). Tests that call a small kernel directly
