@@ -268,3 +268,29 @@ def test_reference_evaluated_once_per_grid_and_results_get_copies():
     r2 = simulate(plant, ctrl, user, 0.01)
     assert r1.q_ref[0, 0] == 0.1 and r2.q_ref[0, 0] == 0.2
     assert not any(k[0] is user for k in S._REF_CACHE)
+
+
+def test_metadata_summaries_are_kept_per_object_and_handed_out_as_copies():
+    """A run's metadata (controller gains, robot, options) is built once per frozen object: the
+    kept summary equals a walk of the object's fields, each call gets its own dict, and a
+    replaced object describes its new values."""
+    plant = ThesisDynamics(Robot.thesis())
+    ctrl = FuzzySMC.thesis(plant)
+    opts = SimOptions(dt=1e-4, control_dt=1e-3)
+    run = simulate(plant, ctrl, thesis_scenario().reference, 0.01, options=opts)
+    fields = {f.name: getattr(ctrl, f.name) for f in dataclasses.fields(ctrl) if f.init and f.name != "name"}
+    described = run.meta["controller_params"]
+    assert described["name"] == "FSMC" and described["type"] == "FuzzySMC"
+    assert {k for k in described if k not in ("name", "type")} == set(fields)
+    np.testing.assert_array_equal(described["lam"], ctrl.lam)
+    assert run.meta["robot"] == {f.name: getattr(plant.robot, f.name) for f in dataclasses.fields(plant.robot)
+                                 if f.init}
+    assert run.meta["options"]["control_dt"] == 1e-3 and run.meta["options"] == dataclasses.asdict(opts)
+
+    for summary in (ctrl.describe, plant.robot.to_dict, opts.to_dict):
+        first = summary()
+        first["name" if "name" in first else "dt"] = "changed by a caller"
+        assert summary() != first and summary() is not summary()
+    assert ctrl.replace(name="tuned").describe()["name"] == "tuned"
+    assert plant.robot.replace(m4=5.0).to_dict()["m4"] == 5.0 and plant.robot.to_dict()["m4"] == 3.0
+    assert opts.replace(dt=5e-4, control_dt=None).to_dict()["dt"] == 5e-4

@@ -6,7 +6,8 @@ These never use ``assert`` (which vanishes under ``python -O``).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +17,24 @@ __all__ = [
     "check_positive",
     "check_nonnegative",
     "check_vector",
+    "plain_once",
 ]
+
+
+def plain_once(obj: Any, attr: str, build: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """``build()`` of a frozen dataclass instance, computed on the first call and kept as
+    ``obj.<attr>``; every call returns a new (shallow) copy, as ``build()`` itself would.
+
+    For the plain-data summaries (``to_dict``, ``describe``) that every ``simulate()`` call puts in
+    its metadata: each walked ``dataclasses.fields`` again (7 us of the call's fixed cost, measured).
+    A frozen instance cannot change, so neither can its summary; ``dataclasses.replace`` builds a
+    new instance with no kept copy.
+    """
+    kept = obj.__dict__.get(attr)
+    if kept is None:
+        kept = build()
+        obj.__dict__[attr] = kept  # frozen: not through __setattr__
+    return dict(kept)
 
 
 def check_finite(name: str, value: float) -> float:

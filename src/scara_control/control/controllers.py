@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from scara_control._validation import check_vector
+from scara_control._validation import check_vector, plain_once
 from scara_control.control import _kernels as CK
 from scara_control.control import _layout as LY
 from scara_control.control.fuzzy import N_RECURRENCE, FuzzyGainScheduler, PackedFuzzy, k_fuz, packed_normalized_gain
@@ -239,6 +239,9 @@ class CompiledController(Controller):
 
     def describe(self) -> dict[str, Any]:
         """Name, class and every gain, for reports and configs."""
+        return plain_once(self, "_description", self._describe)
+
+    def _describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {"name": self.name, "type": type(self).__name__}
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             if not f.init or f.name == "name":

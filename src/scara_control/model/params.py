@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scara_control._validation import check_finite, check_nonnegative, check_positive
+from scara_control._validation import check_finite, check_nonnegative, check_positive, plain_once
 
 __all__ = ["Robot", "JOINT_NAMES", "JOINT_UNITS", "N_PARAMS"]
 
@@ -164,7 +164,8 @@ class Robot:
 
     def to_dict(self) -> dict[str, object]:
         """Plain-data form (for configs and reports)."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        return plain_once(self, "_plain", lambda: {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                                                   if f.init})
 
     # ------------------------------------------------------------------ kinematics (delegated)
     def fk(self, q: np.ndarray) -> np.ndarray:

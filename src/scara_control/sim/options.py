@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from scara_control._validation import check_finite, check_nonnegative, check_positive
+from scara_control._validation import check_finite, check_nonnegative, check_positive, plain_once
 
 __all__ = ["SimOptions", "INTEGRATORS", "RECORD_BYTES_PER_SAMPLE"]
 
@@ -115,4 +115,4 @@ class SimOptions:
     def to_dict(self) -> dict[str, Any]:
         """Every field, as plain data (for metadata and configs); every field is a number, a
         string or None, so this equals :func:`dataclasses.asdict`, without its deep copy."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return plain_once(self, "_plain", lambda: {f.name: getattr(self, f.name) for f in dataclasses.fields(self)})

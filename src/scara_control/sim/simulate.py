@@ -37,6 +37,7 @@ INTEGRATOR_CODES = {"euler": SK.INTEGRATOR_EULER, "rk4": SK.INTEGRATOR_RK4, "ada
 """Kernel code of each of :data:`~scara_control.sim.options.INTEGRATORS` (-1: not compiled)."""
 BACKENDS = ("auto", "compiled", "python")
 _NO_PERTURBATIONS = Perturbations()
+_DEFAULT_OPTIONS = SimOptions()
 
 
 class SimulationError(ValueError):
@@ -259,7 +260,7 @@ def simulate(
         Signals at the control instants and metadata; ``result.ok`` is False if the run diverged
         (the arrays then end at the last good sample).
     """
-    options = SimOptions() if options is None else options
+    options = _DEFAULT_OPTIONS if options is None else options
     if backend not in BACKENDS:
         raise SimulationError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if not (hasattr(controller, "step") and hasattr(controller, "initial_state")):
