@@ -540,10 +540,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     Ctrl-C ends a command with one line saying what was left and exit code 130. Called as the
     process itself (``argv`` None: the ``scara`` script, ``python -m scara_control.cli``), an
     interrupted command ends the process at once with ``os._exit``, not waiting for a computation
-    still running in a worker thread (see :mod:`scara_control.experiments.interrupt`).
+    still running in a worker thread (see :mod:`scara_control.experiments.interrupt`), and a
+    finished one ends without a last full garbage collection (below).
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    try:
+        return _run(args, argv)
+    finally:
+        if argv is None:
+            # The process ends next. Python's shutdown collects the garbage of every object once
+            # more (numba's and LLVM's included): 0.08 s of a 0.5 s `scara simulate` (measured,
+            # benchmarks/bench_latency.py). Frozen objects are still freed, atexit handlers and
+            # file flushes still run; only reference cycles are no longer searched for.
+            import gc
+
+            gc.freeze()
+
+
+def _run(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     try:
         return int(args.func(args))
     except (ValueError, OSError) as exc:  # bad input: one line, exit 2
