@@ -5,8 +5,9 @@ Run: ``python benchmarks/bench_latency.py [--repeats N] [--reproduce [--reproduc
 [--breakdown]``.
 
 Every figure except ``simulate()`` is the median wall time of ``--repeats`` fresh processes (each
-started with ``subprocess``, timed from the parent, so interpreter start-up is included), measured
-in one run beside ``python -c "import numpy"``, the unit of the "x numpy" column:
+started with ``subprocess``, timed from the parent, so interpreter start-up and shutdown are
+included), measured in one run beside ``python -c "import numpy"``, the unit of the "x numpy"
+column; the commands take turns, one process of each per round:
 
 * ``import numpy``: ``python -c "import numpy"``;
 * ``scara --version``: the installed console script;
@@ -20,6 +21,12 @@ in one run beside ``python -c "import numpy"``, the unit of the "x numpy" column
   ``--quiet`` into a temporary folder; ``--reproduce-repeats`` such pairs (a new folder each), the
   medians; then ``reproduce(t_final=0.5)`` in a fresh process, warm, its own stage times
   (simulations, and figures finished after the simulations), the medians of as many processes.
+
+Child processes run with Python's bytecode cache on (``PYTHONDONTWRITEBYTECODE`` removed from
+their environment), as after ``pip install``, which compiles every module: the sandbox this project
+is developed in sets that variable, and each fresh process then compiles the package's sources
+again (about 0.07 s of the warm ``scara simulate``, measured); the untimed first run writes the
+caches of a checkout.
 
 ``--breakdown`` adds the largest cumulative imports of the warm ``scara simulate`` (``python -X
 importtime``): what the remaining start-up is spent on. The CPU model (``lscpu``) and the load
@@ -100,22 +107,34 @@ def scara_command() -> list[str]:
     return [str(script)] if script.is_file() else [sys.executable, "-m", "scara_control.cli"]
 
 
+def child_env(**extra: str) -> dict[str, str]:
+    """The environment of a timed process: this one's, with the bytecode cache on."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return {**env, **extra}
+
+
 def wall(cmd: list[str], *, env: dict[str, str] | None = None, cwd: str | None = None) -> float:
     t = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=cwd)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=child_env() if env is None else env, cwd=cwd)
     elapsed = time.perf_counter() - t
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
     return elapsed
 
 
-def median_wall(cmd: list[str], repeats: int, **kw) -> float:
-    return statistics.median(wall(cmd, **kw) for _ in range(repeats))
+def median_walls(cmds: dict[str, list[str]], repeats: int) -> dict[str, float]:
+    """The median wall time of each command, the commands taking turns (one of each per round):
+    a host that slows down or speeds up during the run moves every figure alike, not one."""
+    times: dict[str, list[float]] = {what: [] for what in cmds}
+    for _ in range(repeats):
+        for what, cmd in cmds.items():
+            times[what].append(wall(cmd))
+    return {what: statistics.median(ts) for what, ts in times.items()}
 
 
 def import_breakdown(cmd: list[str], top: int = 12) -> list[tuple[str, float]]:
     """The ``top`` largest top-level cumulative imports (s) of ``cmd`` run under ``-X importtime``."""
-    proc = subprocess.run([sys.executable, "-X", "importtime", *cmd], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-X", "importtime", *cmd], capture_output=True, text=True, env=child_env())
     rows = []
     for line in proc.stderr.splitlines():
         m = re.match(r"import time:\s+\d+ \|\s+(\d+) \| ( *)(\S+)", line)
@@ -144,17 +163,18 @@ def main() -> None:
         sim = [*scara, "simulate", str(cfg), "--out", str(Path(tmp) / "out"), "--no-plots"]
         wall([*sim, "--quiet"])  # fill the numba caches (and check the command works)
 
-        numpy_s = median_wall([py, "-c", "import numpy"], args.repeats)
-        rows.append(('python -c "import numpy"', numpy_s, "unit"))
-        rows.append(("scara --version", median_wall([*scara, "--version"], args.repeats), ""))
-        rows.append(('python -c "import scara_control"', median_wall([py, "-c", "import scara_control"],
-                                                                     args.repeats), ""))
-        rows.append(("scara simulate, 0.1 s FSMC, --no-plots --quiet (warm)",
-                     median_wall([*sim, "--quiet"], args.repeats), ""))
-        rows.append(("scara simulate, 0.1 s FSMC, --no-plots (warm, progress bar and table)",
-                     median_wall(sim, args.repeats), ""))
+        unit = 'python -c "import numpy"'
+        medians = median_walls({
+            unit: [py, "-c", "import numpy"],
+            "scara --version": [*scara, "--version"],
+            'python -c "import scara_control"': [py, "-c", "import scara_control"],
+            "scara simulate, 0.1 s FSMC, --no-plots --quiet (warm)": [*sim, "--quiet"],
+            "scara simulate, 0.1 s FSMC, --no-plots (warm, progress bar and table)": sim,
+        }, args.repeats)
+        numpy_s = medians[unit]
+        rows.extend((what, seconds, "unit" if what == unit else "") for what, seconds in medians.items())
         proc = subprocess.run([py, "-c", _SIMULATE_OVERHEAD, str(args.calls)], capture_output=True, text=True,
-                              check=True)
+                              check=True, env=child_env())
         overhead = json.loads(proc.stdout)
         rows.append(("simulate() fixed cost, t_final = 0.001 s (in-process, median of calls)",
                      overhead["median_s"], f"min {overhead['min_s'] * 1e6:.0f} us"))
@@ -166,7 +186,7 @@ def main() -> None:
             for k in range(n):
                 cache = Path(tmp) / f"numba-cache-{k}"
                 cache.mkdir()
-                env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+                env = child_env(NUMBA_CACHE_DIR=str(cache))
                 rep = [*scara, "reproduce", "--quiet", "--out", str(Path(tmp) / "report")]
                 cold.append(wall(rep, env=env))
                 shutil.rmtree(Path(tmp) / "report")
@@ -191,7 +211,7 @@ def main() -> None:
                          f"{fig / sim:.2f}x the simulations; {med('figures_cpu'):.1f} s CPU in the figures"))
 
     print(f"CPU: {cpu_model()}; load average {load_average()}; Python {platform.python_version()}; "
-          f"{args.repeats} fresh processes per figure")
+          f"{args.repeats} fresh processes per figure, bytecode cache on")
     print()
     print("| what | median | x import numpy | note |")
     print("|---|---:|---:|---|")
