@@ -215,7 +215,7 @@ def test_animate_a_saved_run(report_dir, tmp_path):
 
 
 # ---------------------------------------------------------------------------- the computed abstract
-def _abstract_inputs(fsmc_b_e=(4.2e-4, 3.9e-4, 1.4e-2, 4.2e-4), fsmc_hf=1e-4, u_share=0.3):
+def _abstract_inputs(fsmc_b_e=(4.2e-4, 3.9e-4, 1.4e-2, 4.2e-4), fsmc_hf=1e-4, u_share=0.3, nominal_share=0.0):
     """Hand-made runs of four cases (their Case objects decide nominal or not) and their verdicts."""
     from scara_control.analysis.claims import CaseEvidence, Evidence, evaluate_claims
     from scara_control.experiments.reproduce.runs import Run
@@ -245,7 +245,7 @@ def _abstract_inputs(fsmc_b_e=(4.2e-4, 3.9e-4, 1.4e-2, 4.2e-4), fsmc_hf=1e-4, u_
             per_start[start] = runs
             nominal = key in ("a", "c")
             for name, met in runs.items():
-                share = np.array([0.0, 0.0, 0.14, 0.0]) if nominal else np.full(4, u_share)
+                share = (np.array([nominal_share, 0.0, 0.14, 0.0]) if nominal else np.full(4, u_share))
                 k = np.array([118.7, 118.7, 38.0, 64.3])
                 act = {"k_min": k if name != "FSMC" or nominal else 0.5 * k, "k_max": k,
                        "switching_share": share, "proportional_share": share}
@@ -271,6 +271,8 @@ def test_the_abstract_is_computed_from_verdicts_and_metrics():
     # nominal cases found from the objects: (a) and (c); the others are under uncertainty
     assert "In the nominal cases (a) and (c)" in s3 and "under model error or disturbance (b) and (u)" in s3
     assert "the switching term gives up to 30 % of |u|" in s3 and "k_fuz varies by up to 50 %" in s3
+    # nominal: the revolute joints' switching share is exactly 0 (exp(-alpha/|s|) underflows)
+    assert "(the switching term is exactly zero at every step, k_fuz varies by at most 0 %" in s3
     assert "sign-SMC tracks better than FSMC (16 of 16 max |e| checks)" in s3
     assert "Per case" in detail
 
@@ -289,6 +291,8 @@ def test_the_abstract_is_computed_from_verdicts_and_metrics():
     # the robust terms' activity moved
     s3d = abstract(*_abstract_inputs(u_share=0.05))[0][2]
     assert "the switching term gives up to 5 % of |u|" in s3d
+    s3e = abstract(*_abstract_inputs(nominal_share=2e-6))[0][2]
+    assert "(the switching term gives at most 0.0002 % of |u|, k_fuz" in s3e
 
 
 def test_worker_processes_give_the_same_metrics_as_this_process():

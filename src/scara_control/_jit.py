@@ -11,6 +11,10 @@ when a kernel it calls (in another file) or these options change. An installed r
 consistent (every file is new); when developing kernels, delete the caches
 (``find src -name '*.nb[ic]' -delete``) after changing one.
 
+Loading: a cached kernel is loaded as machine code without importing numba's compiler
+registries first (:class:`_MachineCodeCache`), which is most of a warm command's start-up that
+is not numba's own import; ``SCARA_NUMBA_FAST_LOAD=0`` loads the way numba does.
+
 Set the environment variable ``SCARA_DISABLE_JIT=1`` (or numba's ``NUMBA_DISABLE_JIT=1``) to run
 every kernel as plain Python, e.g. to debug or to measure the interpreted cost.
 """

@@ -180,10 +180,12 @@ def robust_sentence(main: Mapping[tuple[str, str, str], Any], claim_keys: Sequen
     if nominal:
         share, span = _activity(main, nominal, REVOLUTE)
         lo, hi, tie = _fsmc_vs_smc(main, nominal)
+        # a share of exactly 0: the switching term was 0 at every step (exp(-alpha/|s|) underflows)
+        switching = "is exactly zero at every step" if share == 0.0 else f"gives at most {fmt_percent(share, 2)} of |u|"
         s = (f"in the nominal cases {_keys(nominal)} (the controller's model is the plant, nothing perturbs it) the "
-             f"robust terms barely act on the revolute joints (the switching term gives at most {fmt_percent(share, 2)}"
-             f" of |u|, k_fuz varies by at most {fmt_percent(span, 2)}; on the quill the dropped gravity term makes "
-             "them act), so FSMC is a fixed-gain law on its model's feedforward")
+             f"robust terms barely act on the revolute joints (the switching term {switching}, k_fuz varies by at "
+             f"most {fmt_percent(span, 2)}; on the quill the dropped gravity term makes them act), so FSMC is a "
+             "fixed-gain law on its model's feedforward")
         if lo:
             s += (f", and where its max |e| is below SMC's ({lo} of {lo + hi + tie} checks) that is the "
                   "feedforward's doing, not the fuzzy design's")
