@@ -71,3 +71,15 @@ def test_simulate_without_plots_loads_no_plotting_library(tmp_path):
                                            "--no-plots"]))
     assert not loaded & {"matplotlib", "pandas", "dask", "distributed", "rich"}
     assert (tmp_path / "out" / "SMC.npz").is_file()
+
+
+def test_plotting_a_saved_run_loads_no_compiled_kernels(tmp_path):
+    """``scara plot`` draws what a result file holds: no simulator, no numba (0.3 s of start-up)."""
+    cfg = tmp_path / "e.toml"
+    cfg.write_text('[[controllers]]\ntype = "SMC"\npreset = "thesis"\n[simulation]\nt_final = 0.02\n')
+    assert loaded_after(CLI.format(argv=["simulate", str(cfg), "--out", str(tmp_path / "out"), "--quiet",
+                                         "--no-plots"]))
+    loaded = loaded_after(CLI.format(argv=["plot", str(tmp_path / "out" / "SMC.npz"), "--out",
+                                           str(tmp_path / "fig.png")]))
+    assert "matplotlib" in loaded and not loaded & {"numba", "scipy", "pandas", "dask"}
+    assert (tmp_path / "fig.png").stat().st_size > 0

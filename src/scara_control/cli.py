@@ -225,7 +225,7 @@ def _save_figures(figures: list[tuple[str, Any]], folder: Path, fmt: str) -> lis
     """Write ``(name, figure)`` pairs as ``folder/name.fmt`` (each file whole, then renamed)."""
     import os
 
-    from scara_control.experiments.run import save_figure
+    from scara_control.analysis.plots import save_figure
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = []

@@ -23,11 +23,11 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, NullLocator
 
-from scara_control.metrics.compute import FORCE_UNITS
-from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
+from scara_control.model.params import FORCE_UNITS, JOINT_NAMES, JOINT_UNITS
 
 __all__ = ["plot_result", "compare", "envelope", "fixed_layout", "PLOT_KINDS", "FIGSIZE", "MAX_POINTS",
-           "CONTROLLER_COLORS", "CONTROLLER_ORDER", "controller_color", "case_title", "FORCE_UNITS"]
+           "CONTROLLER_COLORS", "CONTROLLER_ORDER", "controller_color", "case_title", "FORCE_UNITS",
+           "save_figure", "FIGURE_METADATA"]
 
 FIGSIZE = (6.4, 3.6)
 CONTROLLER_COLORS = {"SMC": "#0072B2", "SMC-exp": "#E69F00", "FSMC": "#009E73", "BL-SMC": "#CC79A7",
@@ -131,6 +131,20 @@ def fixed_layout(fig: Figure, *, left: float = 0.8, right: float = 0.25, bottom:
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
                         hspace=hspace, wspace=wspace)
     return fig
+
+
+FIGURE_METADATA = {"png": {}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+"""``savefig`` metadata per format: no dates, so that the files are reproducible."""
+
+
+def save_figure(fig: Figure, path: Any, fmt: str, *, dpi: float | None = None) -> Any:
+    """``fig.savefig(path)`` in format ``fmt`` (at ``dpi``, default matplotlib's) without dates or
+    random SVG ids: the same figure gives the same file. Returns ``path``."""
+    import matplotlib
+
+    with matplotlib.rc_context({"svg.hashsalt": "scara-control"}):
+        fig.savefig(path, format=fmt, metadata=FIGURE_METADATA[fmt], **({} if dpi is None else {"dpi": dpi}))
+    return path
 
 
 def _title(result: Any, what: str) -> str:

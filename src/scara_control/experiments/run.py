@@ -48,8 +48,6 @@ from scara_control.sim.result import Result
 
 __all__ = ["run_experiment", "ExperimentOutput", "RunRecord", "TABLE_FILES", "check_output_folder"]
 
-# Figure metadata without dates, so that the files are reproducible.
-_FIGURE_METADATA = {"png": {}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
 # Plot kinds that show a signal only the sliding-mode laws have.
 _SLIDING_KINDS = {"sliding": "s", "gain": "k"}
 TABLE_FILES = ("metrics.csv", "metrics.md", "experiment.json")
@@ -277,15 +275,6 @@ def _metrics(r: Result, exp: Experiment) -> Metrics:
 
 
 # ---------------------------------------------------------------------------------------- writing
-def save_figure(fig: Any, path: Path, fmt: str) -> Path:
-    """``fig.savefig`` in format ``fmt`` without dates or random ids (reproducible files)."""
-    import matplotlib
-
-    with matplotlib.rc_context({"svg.hashsalt": "scara-control"}):
-        fig.savefig(path, format=fmt, metadata=_FIGURE_METADATA[fmt])
-    return path
-
-
 def _write_run(exp: Experiment, r: Result, folder: _Folder, stem: str) -> tuple[list[Path], tuple[str, ...]]:
     files = [folder.write(f"{stem}.{ext}", r.save) for ext in exp.output["save"]]
     fmt = exp.output["format"]
@@ -298,6 +287,8 @@ def _write_run(exp: Experiment, r: Result, folder: _Folder, stem: str) -> tuple[
             skipped.append(kind)
             continue
         figs = r.plot(kind)
+        from scara_control.analysis.plots import save_figure  # matplotlib: loaded with the first figure
+
         if isinstance(figs, list):
             files += [folder.write(f"{stem}_{kind}_{k}.{fmt}", lambda p, f=f: save_figure(f, p, fmt))
                       for k, f in enumerate(figs, 1)]
@@ -308,6 +299,7 @@ def _write_run(exp: Experiment, r: Result, folder: _Folder, stem: str) -> tuple[
 
 def _write_compare(exp: Experiment, results: list[Result], folder: _Folder) -> list[Path]:
     from scara_control.analysis import plots
+    from scara_control.analysis.plots import save_figure
 
     usable = [r for r in results if len(r) >= 2]
     if not usable:

@@ -21,7 +21,7 @@ import numpy as np
 from scara_control._validation import check_nonnegative, check_positive, check_vector
 from scara_control.metrics import streaming as MK
 from scara_control.metrics.cases import case_of_result
-from scara_control.model.params import JOINT_NAMES, JOINT_UNITS
+from scara_control.model.params import FORCE_UNITS, JOINT_NAMES, JOINT_UNITS
 
 __all__ = [
     "Metrics",
@@ -44,8 +44,6 @@ __all__ = [
 DEFAULT_BAND = MK.DEFAULT_BAND
 DEFAULT_HF_CUTOFF = MK.DEFAULT_HF_CUTOFF
 hf_power_fraction = MK.hf_power_fraction
-FORCE_UNITS = ("N m", "N m", "N", "N m")
-"""The unit of the generalised force of each joint: torque on the revolute joints, force on the quill."""
 
 # name -> (unit template, description); {u} is the joint's unit (rad or m), {f} its force unit (N m or N);
 # {u2}, {f2} their squares, a compound unit in parentheses: "(N m)^2", "N^2" (see metric_unit)

@@ -21,6 +21,8 @@ JOINT_NAMES = ("q1", "q2", "d3", "q4")
 positive downward) and wrist (revolute, rad)."""
 
 JOINT_UNITS = ("rad", "rad", "m", "rad")
+FORCE_UNITS = ("N m", "N m", "N", "N m")
+"""The unit of the generalised force of each joint: torque on the revolute joints, force on the quill."""
 
 # Layout of the packed parameter vector read by the compiled kernels.
 P_A1, P_A2, P_M1, P_M2, P_M3, P_M4, P_I1, P_I2, P_I3, P_I4, P_R1, P_R2, P_G = range(13)

@@ -28,7 +28,7 @@ from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogLocator, NullLocator
 
-from scara_control.analysis.plots import controller_color, fixed_layout
+from scara_control.analysis.plots import controller_color, fixed_layout, save_figure
 from scara_control.analysis.report import FigureRef, Report
 from scara_control.analysis.statistics import parameter_unit, sweep_statistics
 from scara_control.experiments.config import file_stem
@@ -39,7 +39,6 @@ __all__ = ["summarize", "failures", "write_outputs", "print_summary", "plot_box"
            "plot_heatmap", "SUMMARY_STATS"]
 
 SUMMARY_STATS = ("mean", "std", "p5", "p50", "p95")
-_FIGURE_METADATA = {"png": {}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
 _DPI = 90
 
 
@@ -304,9 +303,7 @@ def _stem(key: str) -> str:
 
 
 def _save(fig: Figure, path: Path, fmt: str) -> Path:
-    with matplotlib.rc_context({"svg.hashsalt": "scara-control"}):
-        fig.savefig(path, format=fmt, dpi=_DPI, metadata=_FIGURE_METADATA[fmt])
-    return path
+    return save_figure(fig, path, fmt, dpi=_DPI)
 
 
 def _figures(sweep: Any, runs: Any, out: Path) -> list[FigureRef]:

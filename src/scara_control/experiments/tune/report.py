@@ -25,12 +25,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import matplotlib
 import numpy as np
 import tomli_w
 from matplotlib.figure import Figure
 
-from scara_control.analysis.plots import fixed_layout
+from scara_control.analysis.plots import fixed_layout, save_figure
 from scara_control.analysis.report import FigureRef, Report
 from scara_control.experiments.config import apply_overrides, build_experiment, plain_data
 from scara_control.experiments.tune.spec import tunable_gains
@@ -46,7 +45,6 @@ from scara_control.experiments.tune.validate import (
 __all__ = ["Results", "best_config", "describe_problem", "print_summary", "write_outputs", "BEST_FILE"]
 
 BEST_FILE = "best.toml"
-_FIGURE_METADATA = {"png": {}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
 _DPI = 90
 
 
@@ -318,9 +316,7 @@ def _summary(tuning: Any, r: Results, storage: str, wall: float) -> dict[str, An
 
 # ============================================================================ figures
 def _save(fig: Figure, path: Path, fmt: str) -> Path:
-    with matplotlib.rc_context({"svg.hashsalt": "scara-control"}):
-        fig.savefig(path, format=fmt, dpi=_DPI, metadata=_FIGURE_METADATA[fmt])
-    return path
+    return save_figure(fig, path, fmt, dpi=_DPI)
 
 
 def _log_if_wide(ax: Any, values: np.ndarray, axis: str = "y") -> None:
