@@ -58,6 +58,8 @@ def short(tmp_path) -> Path:
     ("simulation.t_final=1e9", "simulation.t_final", "max_steps"),     # 1e13 steps, 72.8 TiB of recording
     ("simulation.t_final=1e4", "simulation.t_final", "max_record_bytes"),  # a typo for 4.0: 1e8 samples, 24.6 GiB
     ("simulation.dt=1e-12", "simulation.dt", "max_steps"),           # 4e12 steps at the thesis's 4 s
+    ("simulation.t_final=1e308", "simulation.t_final", "max_steps"),  # no integer sample count (was OverflowError)
+    ("simulation.control_dt=1e308", "simulation.control_dt", "plant steps per control sample"),  # ratio inf
 ])
 def test_a_run_too_long_is_refused_before_allocating(tmp_path, short, capsys, setting, key, limit):
     out = tmp_path / "out"
@@ -67,6 +69,18 @@ def test_a_run_too_long_is_refused_before_allocating(tmp_path, short, capsys, se
     msg = one_line_error(capsys.readouterr().err)
     assert msg.startswith(f"{short}: {key}: ") and limit in msg
     assert not out.exists()
+
+
+def test_an_overflowing_friction_is_refused_in_one_line(short, capsys):
+    """Fc = 1e308: the stiffness check overflows to inf, which is stiff; no RuntimeWarning line
+    (pytest records warnings instead of printing them: here one would raise)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        assert main(["simulate", str(short), "--set", "perturbations.friction.coulomb=1e308"]) == 2
+    msg = one_line_error(capsys.readouterr().err)
+    assert msg.startswith(f"{short}: perturbations.friction.v_s: friction.v_s = 0.01 is too small")
 
 
 def test_steady_state_window_after_the_end_is_an_error(short, capsys):

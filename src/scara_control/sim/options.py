@@ -25,6 +25,11 @@ RECORD_BYTES_PER_SAMPLE = 8 * (1 + 8 * 4)
 (q, qd, q_ref, qd_ref, qdd_ref, u, s, k)."""
 
 
+MAX_SUBSTEPS = 1e12
+"""Most plant steps per control sample :class:`SimOptions` accepts (a ratio ``control_dt / dt``
+beyond it is a typo; it would also not fit the step counters)."""
+
+
 @dataclass(frozen=True)
 class SimOptions:
     """Integration, sampling and stopping options of a simulation (SI units).
@@ -71,7 +76,11 @@ class SimOptions:
         object.__setattr__(self, "dt", dt)
         if self.control_dt is not None:
             cdt = check_positive("control_dt", self.control_dt)
-            n_sub = round(cdt / dt)
+            ratio = cdt / dt
+            if not math.isfinite(ratio) or ratio > MAX_SUBSTEPS:
+                raise ValueError(f"control_dt ({cdt:g} s) is {ratio:.3g} times dt ({dt:g} s), more than "
+                                 f"{MAX_SUBSTEPS:.0e} plant steps per control sample; check control_dt and dt")
+            n_sub = round(ratio)
             if n_sub < 1 or abs(n_sub * dt - cdt) > 1e-9 * cdt:
                 raise ValueError(
                     f"control_dt ({cdt:g} s) must be an integer multiple of dt ({dt:g} s): the plant takes "

@@ -70,6 +70,14 @@ def _duration(seconds: float) -> str:
     return f"{seconds:.3g} s"
 
 
+def _refuse_steps(t_final: float, dt: float, steps: float, max_steps: int) -> None:
+    raise SimulationError(
+        f"t_final = {t_final:g} s at dt = {dt:g} s needs {steps:.3g} integration steps (about "
+        f"{_duration(steps * 0.5e-6)} at 0.5 us per step), more than max_steps = {max_steps:.3g}; "
+        "check t_final and dt, or raise max_steps"
+    )
+
+
 def prepare(plant: DynamicsModel, reference: Any, t_final: float, options: SimOptions, *,
             record: bool = True) -> Prepared:
     """Validate a run's size and evaluate the reference on the control grid.
@@ -94,16 +102,15 @@ def prepare(plant: DynamicsModel, reference: Any, t_final: float, options: SimOp
         raise SimulationError(str(exc)) from None
     if t_final <= pr.t0:
         raise SimulationError(f"t_final ({t_final:g} s) must be greater than t0 ({pr.t0:g} s)")
+    periods = (t_final - pr.t0) / pr.Tc  # a float: t_final = 1e308 has no integer sample count
+    if not periods * pr.n_sub <= 2.0 * options.max_steps:
+        _refuse_steps(t_final, pr.dt, periods * pr.n_sub, options.max_steps)
     n = options.n_samples(t_final)
     if n < 2:
         raise SimulationError(f"t_final - t0 ({t_final - pr.t0:g} s) is shorter than one control period")
     steps = (n - 1) * pr.n_sub
     if steps > options.max_steps:
-        raise SimulationError(
-            f"t_final = {t_final:g} s at dt = {pr.dt:g} s needs {steps:.3g} integration steps (about "
-            f"{_duration(steps * 0.5e-6)} at 0.5 us per step), more than max_steps = {options.max_steps:.3g}; "
-            "check t_final and dt, or raise max_steps"
-        )
+        _refuse_steps(t_final, pr.dt, steps, options.max_steps)
     if record and n * RECORD_BYTES_PER_SAMPLE > options.max_record_bytes:
         need = n * RECORD_BYTES_PER_SAMPLE
         raise SimulationError(
@@ -207,7 +214,8 @@ def check_friction_stiffness(plant: DynamicsModel, pert: np.ndarray, x0: np.ndar
     if not fc.max() > 0.0:
         return
     minv = np.diag(np.linalg.inv(plant.mass_matrix(x0[:4])))
-    stiff = fc / pert[SK.PT_STRIBECK_V] * minv * dt
+    with np.errstate(over="ignore"):  # Fc = 1e308 is stiff (inf), not a warning
+        stiff = fc / pert[SK.PT_STRIBECK_V] * minv * dt
     if np.any(stiff > 1.0):
         j = int(np.argmax(stiff))
         need = fc[j] * minv[j] * dt
