@@ -65,6 +65,8 @@ def test_plot_writes_the_kinds_asked_for(runs, tmp_path, capsys):
     assert err.startswith("scara: error: --kind 'overveiw' is not a plot kind (did you mean 'overview'?)")
     assert main(["plot", str(src), "--out", str(tmp_path / "x.png"), "--format", "svg"]) == 2
     assert "does not match the file name 'x.png'" in capsys.readouterr().err
+    assert main(["plot", str(src), "--out", str(tmp_path / "fig.jpg")]) == 2  # not a folder named fig.jpg
+    assert "unsupported figure format '.jpg'" in capsys.readouterr().err and not (tmp_path / "fig.jpg").exists()
 
 
 def test_result_plot_compare_overlays_the_runs(runs):

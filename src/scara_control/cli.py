@@ -204,6 +204,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 # ============================================================================ plot
 _FIGURE_SUFFIXES = tuple(f".{f}" for f in FIGURE_FORMATS)
+_OTHER_IMAGE_SUFFIXES = (".bmp", ".jpg", ".jpeg", ".gif", ".tif", ".tiff", ".webp", ".eps", ".ps", ".svgz")
+"""Image files we do not write: ``--out fig.jpg`` is refused rather than made a folder named so."""
 
 
 def _figure_targets(out: str | None, default_dir: Path, stem: str, fmt: str | None) -> tuple[Path, str, str]:
@@ -211,6 +213,9 @@ def _figure_targets(out: str | None, default_dir: Path, stem: str, fmt: str | No
     whose suffix gives the format) and ``--format``."""
     from scara_control.experiments.config import ConfigError
 
+    if out is not None and Path(out).suffix.lower() in _OTHER_IMAGE_SUFFIXES:
+        raise ConfigError(f"unsupported figure format {Path(out).suffix!r} in --out {out}: name the file "
+                          f"{', '.join(_FIGURE_SUFFIXES)}, or give a folder")
     if out is not None and Path(out).suffix.lower() in _FIGURE_SUFFIXES:
         path = Path(out)
         implied = path.suffix.lower()[1:]

@@ -71,11 +71,10 @@ def _duration(seconds: float) -> str:
 
 
 def _refuse_steps(t_final: float, dt: float, steps: float, max_steps: int) -> None:
-    raise SimulationError(
-        f"t_final = {t_final:g} s at dt = {dt:g} s needs {steps:.3g} integration steps (about "
-        f"{_duration(steps * 0.5e-6)} at 0.5 us per step), more than max_steps = {max_steps:.3g}; "
-        "check t_final and dt, or raise max_steps"
-    )
+    need = (f"{steps:.3g} integration steps (about {_duration(steps * 0.5e-6)} at 0.5 us per step)"
+            if math.isfinite(steps) else "more integration steps than a float can count")
+    raise SimulationError(f"t_final = {t_final:g} s at dt = {dt:g} s needs {need}, more than max_steps = "
+                          f"{max_steps:.3g}; check t_final and dt, or raise max_steps")
 
 
 def prepare(plant: DynamicsModel, reference: Any, t_final: float, options: SimOptions, *,
