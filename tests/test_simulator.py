@@ -294,3 +294,31 @@ def test_metadata_summaries_are_kept_per_object_and_handed_out_as_copies():
     assert ctrl.replace(name="tuned").describe()["name"] == "tuned"
     assert plant.robot.replace(m4=5.0).to_dict()["m4"] == 5.0 and plant.robot.to_dict()["m4"] == 3.0
     assert opts.replace(dt=5e-4, control_dt=None).to_dict()["dt"] == 5e-4
+
+
+def test_bad_values_of_the_python_api_raise_one_line_value_errors():
+    """Objects built in Python get the CLI's promise too: an odd value (an array where a number is
+    expected, a float as a switch, an overflowing margin) raises one ValueError line naming it."""
+    import warnings
+
+    plant = ThesisDynamics(Robot.thesis())
+    grid = np.zeros((4, 4))  # its repr spans four lines
+    cases = [
+        (lambda: SimOptions(dt=grid), "dt must be a real number, got array([[0., 0., 0., 0.], [0., 0., 0., 0.],"),
+        (lambda: Robot(name=grid), "name must be a string, got array("),
+        (lambda: SMC(plant, gravity=1e308), "gravity must be True or False, got 1e+308"),
+        (lambda: ComputedTorque(model=plant, coriolis=float("inf")), "coriolis must be True or False, got inf"),
+        (lambda: simulate(plant, SMC.thesis(plant), thesis_scenario().reference, 0.01, q0=grid),
+         "q0 must be 4 finite numbers, got array("),
+    ]
+    for make, start in cases:
+        with pytest.raises(ValueError) as info:
+            make()
+        assert str(info.value).startswith(start) and "\n" not in str(info.value), str(info.value)
+    assert len(str(pytest.raises(ValueError, SimOptions, dt=np.zeros((40, 40))).value)) < 120
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # limit_margin = 1e308 is no limit, without an overflow warning
+        r = simulate(plant, SMC.thesis(plant), thesis_scenario().reference, 0.01,
+                     options=SimOptions(limit_margin=1e308))
+    assert r.ok
+    assert SMC(plant, gravity=np.bool_(True)).gravity is True  # numpy's bool is a bool

@@ -18,7 +18,15 @@ __all__ = [
     "check_nonnegative",
     "check_vector",
     "plain_once",
+    "shown",
 ]
+
+
+def shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` on one line and at most ``limit`` characters, for error messages (an
+    array's repr spans lines; a message is one line)."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def plain_once(obj: Any, attr: str, build: Callable[[], dict[str, Any]]) -> dict[str, Any]:
@@ -42,9 +50,9 @@ def check_finite(name: str, value: float) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+        raise ValueError(f"{name} must be a real number, got {shown(value)}") from None
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be finite, got {shown(value)}")
     return v
 
 
@@ -52,7 +60,7 @@ def check_positive(name: str, value: float) -> float:
     """Return ``value`` as float, or raise ``ValueError`` unless it is finite and > 0."""
     v = check_finite(name, value)
     if v <= 0.0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
+        raise ValueError(f"{name} must be positive, got {shown(value)}")
     return v
 
 
@@ -60,7 +68,7 @@ def check_nonnegative(name: str, value: float) -> float:
     """Return ``value`` as float, or raise ``ValueError`` unless it is finite and >= 0."""
     v = check_finite(name, value)
     if v < 0.0:
-        raise ValueError(f"{name} must be non-negative, got {value!r}")
+        raise ValueError(f"{name} must be non-negative, got {shown(value)}")
     return v
 
 

@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from scara_control._validation import check_vector, plain_once
+from scara_control._validation import check_vector, plain_once, shown
 from scara_control.control import _kernels as CK
 from scara_control.control import _layout as LY
 from scara_control.control.fuzzy import N_RECURRENCE, FuzzyGainScheduler, PackedFuzzy, k_fuz, packed_normalized_gain
@@ -152,6 +152,11 @@ class CompiledController(Controller):
         raise NotImplementedError
 
     def _finish_init(self) -> None:
+        for flag in ("gravity", "coriolis"):  # compensation switches: a bool, not a truthy number
+            value = getattr(self, flag, False)
+            if not isinstance(value, bool | np.bool_):
+                raise ValueError(f"{flag} must be True or False, got {shown(value)}")
+            object.__setattr__(self, flag, bool(value))
         codes_map, rows = self._configure()
         codes = np.zeros(LY.N_CODES, dtype=np.int64)
         codes[LY.C_FUZZY] = LY.FUZZY_NONE

@@ -29,7 +29,7 @@ import numpy as np
 
 from scara_control import _fastmath as fm
 from scara_control._jit import njit
-from scara_control._validation import as_joint_array, check_vector
+from scara_control._validation import as_joint_array, check_vector, shown
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -729,7 +729,7 @@ def _rules(value: object) -> tuple[int, ...]:
     try:
         items = tuple(value)  # type: ignore[arg-type]
     except TypeError:
-        raise ValueError(f"rules must be a sequence of {N_SETS} integers, got {value!r}") from None
+        raise ValueError(f"rules must be a sequence of {N_SETS} integers, got {shown(value)}") from None
     if len(items) != N_SETS:
         raise ValueError(f"rules must have {N_SETS} entries (one consequent per antecedent VS..VL), got {len(items)}")
     out = []
@@ -753,7 +753,7 @@ def _integer(value: object, lo: int, hi: float, message: str) -> int:
             raise TypeError
         k = operator.index(value)  # type: ignore[arg-type]
     except TypeError:
-        raise ValueError(f"{message}, got {value!r}") from None
+        raise ValueError(f"{message}, got {shown(value)}") from None
     if not lo <= k <= hi:
         raise ValueError(f"{message}, got {k}")
     return k

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scara_control._validation import check_finite, check_nonnegative, check_positive, plain_once
+from scara_control._validation import check_finite, check_nonnegative, check_positive, plain_once, shown
 
 __all__ = ["Robot", "JOINT_NAMES", "JOINT_UNITS", "N_PARAMS"]
 
@@ -114,7 +114,7 @@ class Robot:
         object.__setattr__(self, "q_min", lo)
         object.__setattr__(self, "q_max", hi)
         if not isinstance(self.name, str):
-            raise ValueError(f"name must be a string, got {self.name!r}")
+            raise ValueError(f"name must be a string, got {shown(self.name)}")
         packed = np.array(
             [self.a1, self.a2, self.m1, self.m2, self.m3, self.m4,
              self.I1, self.I2, self.I3, self.I4, self.r1, self.r2, self.g],
@@ -206,7 +206,7 @@ def _limits(name: str, value: object) -> tuple[float, float, float, float]:
     try:
         items = tuple(value)  # type: ignore[arg-type]
     except TypeError:
-        raise ValueError(f"{name} must be a sequence of 4 numbers, got {value!r}") from None
+        raise ValueError(f"{name} must be a sequence of 4 numbers, got {shown(value)}") from None
     if len(items) != 4:
         raise ValueError(f"{name} must have 4 entries (q1, q2, d3, q4), got {len(items)}")
     return tuple(check_finite(f"{name}[{i}]", v) for i, v in enumerate(items))  # type: ignore[return-value]

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from scara_control._validation import check_finite, check_nonnegative, check_positive, plain_once
+from scara_control._validation import check_finite, check_nonnegative, check_positive, plain_once, shown
 
 __all__ = ["SimOptions", "INTEGRATORS", "RECORD_BYTES_PER_SAMPLE"]
 
@@ -101,7 +101,7 @@ class SimOptions:
                 if isinstance(v, float) and v.is_integer() and v >= 1:
                     object.__setattr__(self, name, int(v))
                     continue
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+                raise ValueError(f"{name} must be a positive integer, got {shown(v)}")
 
     @property
     def sample_period(self) -> float:

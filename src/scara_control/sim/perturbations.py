@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scara_control._validation import check_nonnegative, check_positive, check_vector
+from scara_control._validation import check_nonnegative, check_positive, check_vector, shown
 from scara_control.sim import _kernels as SK
 
 __all__ = ["Friction", "Disturbance", "SensorNoise", "Actuator", "Perturbations"]
@@ -109,7 +109,8 @@ class Actuator:
             vals = np.asarray(getattr(self, f), dtype=float)
             vals = np.broadcast_to(vals, (4,)) if vals.ndim == 0 else vals
             if vals.shape != (4,) or np.any(np.isnan(vals)) or np.any(vals <= 0):
-                raise ValueError(f"actuator.{f} must be 4 positive numbers (inf = no limit), got {getattr(self, f)!r}")
+                raise ValueError(f"actuator.{f} must be 4 positive numbers (inf = no limit), "
+                                 f"got {shown(getattr(self, f))}")
             object.__setattr__(self, f, tuple(float(v) for v in vals))
         if self.delay not in (0, 1) or isinstance(self.delay, bool):
             raise ValueError(f"actuator.delay must be 0 or 1 samples, got {self.delay!r}")

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from scara_control._validation import check_finite
+from scara_control._validation import check_finite, shown
 from scara_control.control.controllers import CompiledController, ControlStep
 from scara_control.model.dynamics import DynamicsModel
 from scara_control.model.kinematics import check_joint_limits
@@ -124,7 +124,8 @@ def prepare(plant: DynamicsModel, reference: Any, t_final: float, options: SimOp
     if options.limit_margin is None:
         pr.qlo, pr.qhi = np.full(4, -np.inf), np.full(4, np.inf)
     else:
-        m = options.limit_margin * (hi - lo)
+        with np.errstate(over="ignore"):  # a margin of 1e308: no limit (inf), not a warning
+            m = options.limit_margin * (hi - lo)
         pr.qlo, pr.qhi = lo - m, hi + m
     pr.u_bound = options.u_bound
     return pr
@@ -139,7 +140,7 @@ def initial_state(plant: DynamicsModel, pr: Prepared, q0: Any, qd0: Any) -> np.n
             continue
         v = np.asarray(val, dtype=np.float64)
         if v.shape != (4,) or not np.isfinite(v).all():
-            raise SimulationError(f"{name} must be 4 finite numbers, got {val!r}")
+            raise SimulationError(f"{name} must be 4 finite numbers, got {shown(val)}")
         x0[sl] = v
     q = x0[:4]
     if ((q < pr.lo - LIMIT_TOL) | (q > pr.hi + LIMIT_TOL)).any():  # the message names the joint

@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from scara_control._validation import shown
 from scara_control.model.params import JOINT_NAMES
 
 __all__ = [
@@ -71,7 +72,7 @@ def as_time_array(t: object, name: str = "t") -> tuple[np.ndarray, bool]:
     try:
         arr = np.asarray(t, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number or a 1-D array of times, got {t!r}") from None
+        raise ValueError(f"{name} must be a real number or a 1-D array of times, got {shown(t)}") from None
     if arr.ndim > 1:
         raise ValueError(f"{name} must be a scalar or a 1-D array of times, got shape {arr.shape}")
     scalar = arr.ndim == 0

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scara_control._validation import check_finite, check_positive
+from scara_control._validation import check_finite, check_positive, shown
 from scara_control.trajectory.base import Profile, ProfileSample
 
 __all__ = ["Constant", "LinearRamp", "Quintic", "Sinusoid", "SmoothRamp", "ViaPoints"]
@@ -380,7 +380,7 @@ class ViaPoints(Profile):
 
 def _float_tuple(name: str, value: object) -> tuple[float, ...]:
     if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray):
-        raise ValueError(f"{name} must be a 1-D sequence of numbers, got {value!r}")
+        raise ValueError(f"{name} must be a 1-D sequence of numbers, got {shown(value)}")
     arr = np.asarray(value, dtype=object)
     if arr.ndim != 1:
         raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
