@@ -18,6 +18,14 @@ SLOW = (TINY.replace("t_final = 0.2", "t_final = 0.6").replace("samples = 3", "s
         .replace("holdout_samples = 4", "holdout_samples = 3").replace("validate_pareto = 2", "validate_pareto = 0"))
 
 
+def _trial_table(study, before: str | None) -> str:
+    """Every trial (number, state, params, user attributes but the result), for a failure message."""
+    rows = [f"{t.number} {t.state.name} {sorted(t.params.items())} "
+            f"{ {k: v for k, v in t.user_attrs.items() if k != 'result'} } {t.system_attrs.get('fixed_params')}"
+            for t in study.get_trials(deepcopy=False)]
+    return ("" if before is None else f"before --resume:\n{before}\nafter:\n") + "\n".join(rows)
+
+
 def _complete_params(study) -> list[tuple]:
     import optuna
 
@@ -148,10 +156,13 @@ def test_ctrl_c_closes_the_running_trial_and_queues_its_gains(tmp_path):
     assert not [t for t in study.get_trials(deepcopy=False) if t.state == TS.RUNNING and "owner" in t.user_attrs]
     stopped = [t for t in study.get_trials(deepcopy=False) if "interrupted" in t.user_attrs]
     assert all(t.state == TS.FAIL for t in stopped)
+    before_resume = _trial_table(study, None)
     assert scara("tune", str(path), "--out", str(out), "--quiet", "--resume").returncode == 0
     study = load_study(storage)
     params = _complete_params(study)
-    assert len(params) == 10 and len(set(params)) == 10
+    # seen once (not reproduced in 36 runs since): 10 COMPLETE with 9 distinct gain sets; the table
+    # of trials says which path ran a set twice
+    assert len(params) == 10 and len(set(params)) == 10, _trial_table(study, before_resume)
     for t in stopped:  # its gains were queued again and ran after the resume
         retry = [w for w in study.get_trials(deepcopy=False) if w.user_attrs.get("retry_of") == t.number]
         assert len(retry) == 1 and retry[0].state == TS.COMPLETE and retry[0].params == t.params
