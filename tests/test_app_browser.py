@@ -148,6 +148,11 @@ def test_a_gain_change_updates_the_metrics_and_the_plots(page, app_url, tmp_path
     n = _run_number(page)
     _set(page, "w-controllers-0-Q-1", 12.0)  # Q of joint q2: 30 -> 12
     _wait_run(page, n)
+    # the run's number, metrics and plot data reach the browser as separate patches: under load the
+    # plot's data has been seen to arrive after the number (2 of 20 runs); wait for it, 10 s at most
+    deadline = time.monotonic() + 10
+    while np.array_equal(_data(page, "src-u-q2"), u_before) and time.monotonic() < deadline:
+        time.sleep(0.05)
     after, u_after = _metrics(page), _data(page, "src-u-q2")
     assert after[("tv_per_s", "q2", "current")] != before[("tv_per_s", "q2", "current")]
     assert after[("control_energy", "q2", "current")] != before[("control_energy", "q2", "current")]
